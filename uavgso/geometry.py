@@ -148,7 +148,9 @@ class World:
     margin: float
 
     @classmethod
-    def from_spec(cls, spec: MissionSpec) -> "World":
+    def from_spec(cls, spec: MissionSpec, margin: float | None = None) -> "World":
+        """The mission's world with obstacles inflated by ``margin`` (default: the planning margin, i.e. the
+        safety margin plus any flight corridor; flights check their track against the safety margin)."""
         solids: list[Solid] = []
         threats: list[Threat] = []
         for ob in spec.obstacles:
@@ -158,7 +160,7 @@ class World:
                 solids.append(Cylinder(ob.center[0], ob.center[1], ob.radius_m, ob.z[0], ob.z[1]))
             elif isinstance(ob, ThreatSpec):
                 threats.append(Threat(ob.center[0], ob.center[1], ob.radius_m))
-        m = spec.safety_margin_m
+        m = spec.planning_margin_m if margin is None else float(margin)
         return cls(tuple(solids), tuple(s.inflated(m) for s in solids), tuple(threats),
                    np.array(spec.bounds.min, float), np.array(spec.bounds.max, float), m)
 
@@ -189,6 +191,14 @@ class World:
         if len(points) == 1:
             return bool(self.points_free(points)[0])
         return bool(np.all(self.segments_free(points[:-1], points[1:])))
+
+    def inside_inflated(self, p: FloatArray) -> NDArray[np.bool_]:
+        """Points inside some inflated obstacle (bounds are not checked)."""
+        p = np.atleast_2d(np.asarray(p, float))
+        hit = np.zeros(len(p), dtype=bool)
+        for s in self.inflated:
+            hit |= s.contains(p)
+        return hit
 
     def clearance(self, p: FloatArray) -> FloatArray:
         """Distance from each point to the nearest raw (uninflated) obstacle; inf with no obstacles."""

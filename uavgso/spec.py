@@ -157,6 +157,16 @@ class MissionCompileSpec(_Model):
     fence: bool = True
 
 
+class FlightSpec(_Model):
+    """How the plan is flown. ``corridor_m``: how far the vehicle may stray from the planned path. When
+    set, plans keep that much clearance beyond ``safety_margin_m`` (the planner's obstacles are inflated by
+    both), so a vehicle inside the corridor never enters an obstacle inflated by the safety margin; ``fly``
+    holds the vehicle and fails when it leaves the corridor. Unset: plans are unchanged and ``fly``'s
+    corridor is ``safety_margin_m``."""
+
+    corridor_m: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+
+
 class MissionSpec(_Model):
     """One mission file."""
 
@@ -172,6 +182,17 @@ class MissionSpec(_Model):
     planner: PlannerSpec = PlannerSpec()
     vehicle: VehicleSpec = VehicleSpec()
     mission: MissionCompileSpec = MissionCompileSpec()
+    flight: FlightSpec = FlightSpec()
+
+    @property
+    def planning_margin_m(self) -> float:
+        """How far plans keep from the raw obstacles: the safety margin plus the flight corridor, if set."""
+        return self.safety_margin_m + (self.flight.corridor_m or 0.0)
+
+    @property
+    def corridor_m(self) -> float:
+        """The flight corridor's half-width: ``flight.corridor_m``, else ``safety_margin_m``."""
+        return self.flight.corridor_m if self.flight.corridor_m is not None else self.safety_margin_m
 
     def with_planner(self, **changes: Any) -> "MissionSpec":
         """A copy with planner keys replaced (None values are ignored), e.g. from CLI flags."""

@@ -297,6 +297,14 @@ class Connection:
             return "the vehicle does not sign its messages, so it may not know the signing key"
         return None
 
+    def request_stream(self, message_id: int, rate_hz: float) -> None:
+        """Ask the vehicle to send a message at ``rate_hz`` (MAV_CMD_SET_MESSAGE_INTERVAL). ArduPilot streams
+        nothing on a link until a ground station asks; PX4 accepts it too. Fire and forget: callers watch
+        for the messages themselves."""
+        self.send("command_long", target_system=self.target_system, target_component=self.target_component,
+                  command=c.MAV_CMD_SET_MESSAGE_INTERVAL, confirmation=0, param1=message_id,
+                  param2=1e6 / rate_hz, param3=0, param4=0, param5=0, param6=0, param7=0)
+
     def home_position(self, timeout_s: float = 1.0) -> GeoPoint | None:
         """The vehicle's home (HOME_POSITION; asked for with MAV_CMD_REQUEST_MESSAGE if none came yet)."""
         if self._home is None:

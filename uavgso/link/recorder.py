@@ -1,0 +1,91 @@
+"""An independent witness of a flight: the vehicle's GLOBAL_POSITION_INT recorded on a second MAVLink link.
+
+The flight's own report is built from what its link heard; tests and benchmarks check it against this
+recorder, which shares nothing with the flight but the vehicle. It asks for the position stream itself
+(ArduPilot streams nothing until asked) and maps each fix to the plan's ENU frame (latitude/longitude
+around the plan's home, height = ``relative_alt``, above the vehicle's home).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..geo import geodetic_to_enu
+from ..spec import Home
+from .connection import Connection
+
+FloatArray = NDArray[np.float64]
+
+GLOBAL_POSITION_INT = 33
+
+
+@dataclass(frozen=True)
+class RecordedTrack:
+    """Fixes in arrival order: monotonic wall seconds and plan-ENU positions (N, 3)."""
+
+    wall_s: FloatArray
+    enu: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.wall_s)
+
+    def between(self, start_s: float, end_s: float) -> "RecordedTrack":
+        keep = (self.wall_s >= start_s) & (self.wall_s <= end_s)
+        return RecordedTrack(self.wall_s[keep], self.enu[keep])
+
+
+class TrackRecorder:
+    """Record GLOBAL_POSITION_INT from ``conn`` (not yet opened) at ``rate_hz`` until :meth:`stop`."""
+
+    def __init__(self, conn: Connection, home: Home, rate_hz: float = 10.0) -> None:
+        self.conn = conn
+        self.home = home
+        self.rate_hz = rate_hz
+        self._rows: list[tuple[float, int, int, int]] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> "TrackRecorder":
+        self.conn.open()
+        self.conn.request_stream(GLOBAL_POSITION_INT, self.rate_hz)
+        self._thread = threading.Thread(target=self._run, name="uavgso-recorder", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        with self.conn.subscribe("GLOBAL_POSITION_INT") as sub:
+            asked = time.monotonic()
+            while not self._stop.is_set():
+                msg = sub.get(0.2)
+                if msg is not None:
+                    self._rows.append((time.monotonic(), msg.lat, msg.lon, msg.relative_alt))
+                elif time.monotonic() - asked > 2.0:  # a lost request, or a vehicle that reset its streams
+                    self.conn.request_stream(GLOBAL_POSITION_INT, self.rate_hz)
+                    asked = time.monotonic()
+
+    def track(self) -> RecordedTrack:
+        """What was recorded so far."""
+        rows = np.array(self._rows, dtype=np.float64).reshape(-1, 4)
+        if not len(rows):
+            return RecordedTrack(np.zeros(0), np.zeros((0, 3)))
+        enu = geodetic_to_enu(rows[:, 1] / 1e7, rows[:, 2] / 1e7, rows[:, 3] / 1e3, self.home)
+        enu[:, 2] = rows[:, 3] / 1e3
+        return RecordedTrack(rows[:, 0], enu)
+
+    def stop(self) -> RecordedTrack:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.conn.close()
+        return self.track()
+
+    def __enter__(self) -> "TrackRecorder":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
