@@ -41,6 +41,10 @@ MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_REQUEST_MESSAGE = 512
 MSG_GPS_GLOBAL_ORIGIN = 49
 MSG_HOME_POSITION = 242
+MSG_LOCAL_POSITION_NED = 32
+MSG_GLOBAL_POSITION_INT = 33
+#: Telemetry a flight needs, asked for at open (ArduPilot streams nothing on a link until asked).
+STREAMS_HZ = {MSG_LOCAL_POSITION_NED: 50.0, MSG_GLOBAL_POSITION_INT: 10.0}
 
 _RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
                  5: "IN_PROGRESS", 6: "CANCELLED"}
@@ -151,6 +155,7 @@ class PymavlinkBackend:
         self._latest: PositionSample | None = None
         self._new_positions: list[PositionSample] = []
         self._boot = time.monotonic()
+        self._streams_asked = 0.0
 
     # ------------------------------------------------------------------------------------ lifecycle
     def open(self) -> None:
@@ -158,9 +163,16 @@ class PymavlinkBackend:
             self.connection.open()
         self.autopilot = self.connection.autopilot
         self._sub = self.connection.subscribe("HEARTBEAT", "LOCAL_POSITION_NED")
+        self.request_streams()
         hb = self.connection.vehicle_heartbeat
         if hb is not None:
             self._on_heartbeat(hb, time.monotonic())
+
+    def request_streams(self) -> None:
+        """Ask for the telemetry of :data:`STREAMS_HZ` (again after a while without positions)."""
+        for msg_id, rate in STREAMS_HZ.items():
+            self.connection.request_stream(msg_id, rate)
+        self._streams_asked = time.monotonic()
 
     def close(self) -> None:
         if self._sub is not None:
@@ -194,6 +206,10 @@ class PymavlinkBackend:
 
     def status(self) -> VehicleStatus:
         self._pump()
+        now = time.monotonic()
+        stale = self._latest is None or now - self._latest.wall_s > 0.5
+        if stale and self._sub is not None and now - self._streams_asked > 1.0:
+            self.request_streams()  # the first request may be lost, or sent before the vehicle was ready
         return VehicleStatus(self._mode, self._armed, self._last_heard, self._latest)
 
     def drain_positions(self) -> list[PositionSample]:
