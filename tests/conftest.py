@@ -27,5 +27,11 @@ def map1():
 
 
 @pytest.fixture(scope="session")
+def map1_flight():
+    """Map 1 with the margins flights use (missions/flight/map1.yaml): flights are watched against its corridor."""
+    return load_mission(MISSIONS / "flight" / "map1.yaml")
+
+
+@pytest.fixture(scope="session")
 def map1_problem(map1):
     return build_problem(map1)

@@ -4,6 +4,7 @@ stage ends the demo with that stage's exit code."""
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -25,7 +26,8 @@ def test_demo_runs_every_stage_and_writes_the_plan_and_the_picture(capsys, tmp_p
     stage_lines = [line for line in out.splitlines() if line.startswith("[")]
     assert [line.split("]")[0] for line in stage_lines] == [f"[{i}/7" for i in range(1, 8)]
     assert all(line.rstrip().endswith("s)") and " ... ok (" in line for line in stage_lines)
-    assert "AUTO: 5/5 positional items reached" in out and "landed and disarmed" in out
+    reached = re.search(r"AUTO: (\d+)/(\d+) positional items reached", out)
+    assert reached and reached.group(1) == reached.group(2) and "landed and disarmed" in out
     assert "verified=True" in out
     assert "offboard flight (pymavlink, px4): completed" in out and "goal: reached" in out
     plan_path = tmp_path / "uavgso-demo" / "map1.plan"

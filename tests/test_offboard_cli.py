@@ -25,7 +25,7 @@ from uavgso.link.faults import FaultConfig  # noqa: E402
 from uavgso.offboard import modes  # noqa: E402
 from uavgso.offboard.testing import sim_at_start  # noqa: E402
 
-MISSION = Path(__file__).resolve().parent.parent / "missions" / "map1.yaml"
+MISSION = Path(__file__).resolve().parent.parent / "missions" / "flight" / "map1.yaml"
 SPEEDUP = "5"
 
 
@@ -49,8 +49,8 @@ def one_line_error(err: str) -> str:
     return lines[0]
 
 
-def test_fly_a_saved_plan_prints_the_report(capsys, map1, plan_json):
-    fake, sim = sim_at_start(map1, "px4")
+def test_fly_a_saved_plan_prints_the_report(capsys, map1_flight, plan_json):
+    fake, sim = sim_at_start(map1_flight, "px4")
     with fake:
         code = main(fly_args(fake, "--plan-json", str(plan_json)))
     out, err = capsys.readouterr()
@@ -64,8 +64,8 @@ def test_fly_a_saved_plan_prints_the_report(capsys, map1, plan_json):
     assert f"{saved['trajectory']['duration_s']:.1f} s of trajectory" in out
 
 
-def test_fly_json_report_with_mavsdk(capsys, map1, plan_json):
-    fake, sim = sim_at_start(map1, "ardupilot")
+def test_fly_json_report_with_mavsdk(capsys, map1_flight, plan_json):
+    fake, sim = sim_at_start(map1_flight, "ardupilot")
     with fake:
         code = main(fly_args(fake, "--plan-json", str(plan_json), "--backend", "mavsdk", "--json"))
     out, err = capsys.readouterr()
@@ -76,8 +76,8 @@ def test_fly_json_report_with_mavsdk(capsys, map1, plan_json):
     assert sim.mode == "BRAKE"  # MAVSDK's hold on ArduPilot
 
 
-def test_link_loss_is_a_one_line_error_with_exit_7(capsys, map1, plan_json):
-    fake, sim = sim_at_start(map1, "px4")
+def test_link_loss_is_a_one_line_error_with_exit_7(capsys, map1_flight, plan_json):
+    fake, sim = sim_at_start(map1_flight, "px4")
 
     def cut() -> None:
         deadline = time.monotonic() + 30
@@ -98,8 +98,8 @@ def test_link_loss_is_a_one_line_error_with_exit_7(capsys, map1, plan_json):
     assert sim.mode == "AUTO.LOITER"
 
 
-def test_wrong_speedup_is_refused_before_the_mode_switch(capsys, map1, plan_json):
-    fake, sim = sim_at_start(map1, "px4")
+def test_wrong_speedup_is_refused_before_the_mode_switch(capsys, map1_flight, plan_json):
+    fake, sim = sim_at_start(map1_flight, "px4")
     with fake:
         code = main(["fly", str(MISSION), "--connection", fake.gcs_address, "--arm", "--speedup", "1",
                      "--plan-json", str(plan_json)])
@@ -109,7 +109,7 @@ def test_wrong_speedup_is_refused_before_the_mode_switch(capsys, map1, plan_json
     assert not any(c.command == 176 and int(c.params[1]) == 6 for c in sim.commands)  # never asked for OFFBOARD
 
 
-def test_fly_usage_errors(capsys, map1, plan_json, tmp_path):
+def test_fly_usage_errors(capsys, map1_flight, plan_json, tmp_path):
     assert main(["fly", str(MISSION), "--connection", "udpout:127.0.0.1:9", "--rate-hz", "1"]) == 2
     assert "--rate-hz must be at least 2" in one_line_error(capsys.readouterr()[1])
     bad = tmp_path / "bad.json"
@@ -118,8 +118,8 @@ def test_fly_usage_errors(capsys, map1, plan_json, tmp_path):
     assert "planned for mission 'map2'" in one_line_error(capsys.readouterr()[1])
 
 
-def test_unarmed_vehicle_without_arm_is_refused(capsys, map1, plan_json):
-    fake, _ = sim_at_start(map1, "px4")
+def test_unarmed_vehicle_without_arm_is_refused(capsys, map1_flight, plan_json):
+    fake, _ = sim_at_start(map1_flight, "px4")
     with fake:
         code = main(["fly", str(MISSION), "--connection", fake.gcs_address, "--speedup", SPEEDUP,
                      "--plan-json", str(plan_json)])
@@ -127,8 +127,8 @@ def test_unarmed_vehicle_without_arm_is_refused(capsys, map1, plan_json):
     assert "not armed" in one_line_error(capsys.readouterr()[1])
 
 
-def test_ctrl_c_commands_hold_then_stops_the_stream(map1, plan_json):
-    fake, sim = sim_at_start(map1, "px4")
+def test_ctrl_c_commands_hold_then_stops_the_stream(map1_flight, plan_json):
+    fake, sim = sim_at_start(map1_flight, "px4")
     with fake:
         proc = subprocess.Popen([sys.executable, "-m", "uavgso", *fly_args(fake, "--plan-json", str(plan_json))],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

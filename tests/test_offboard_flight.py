@@ -22,6 +22,7 @@ from uavgso.errors import FlightError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
 from uavgso.link.faults import FaultConfig  # noqa: E402
 from uavgso.offboard import modes  # noqa: E402
+from uavgso.offboard.correction import CorrectionOptions  # noqa: E402
 from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options  # noqa: E402
 from uavgso.offboard.mavsdk_backend import MavsdkBackend  # noqa: E402
 from uavgso.offboard.pymavlink_backend import MASK_POS_VEL_YAW, PymavlinkBackend  # noqa: E402
@@ -34,8 +35,8 @@ RATE_HZ = 20.0
 
 
 @pytest.fixture(scope="module")
-def planned(map1):
-    return run_pipeline(map1)
+def planned(map1_flight):
+    return run_pipeline(map1_flight)
 
 
 def make_backend(kind: str, fake):
@@ -45,7 +46,11 @@ def make_backend(kind: str, fake):
 
 
 def options(**more) -> FlightOptions:
-    return FlightOptions(stream=stream_options(RATE_HZ, SPEEDUP, acceptance_radius_m=0.5, **more), arm=True)
+    """Position + velocity setpoints exactly as sampled (no tracking correction), so the stream can be
+    compared sample by sample with the trajectory."""
+    stream = stream_options(RATE_HZ, SPEEDUP, acceptance_radius_m=0.5, correction=CorrectionOptions(gain_per_s=0.0),
+                            **more)
+    return FlightOptions(stream=stream, arm=True, acceleration=False)
 
 
 class Flown:
@@ -72,9 +77,9 @@ class Flown:
 
 @pytest.fixture(scope="module", params=[("pymavlink", "px4"), ("mavsdk", "px4"), ("pymavlink", "ardupilot")],
                 ids=lambda p: f"{p[0]}-{p[1]}")
-def flown(request, map1, planned) -> Flown:
+def flown(request, map1_flight, planned) -> Flown:
     kind, autopilot = request.param
-    return Flown(map1, planned, kind, autopilot)
+    return Flown(map1_flight, planned, kind, autopilot)
 
 
 def offboard_command_time(flown: Flown) -> float:
@@ -135,9 +140,9 @@ def test_recorded_stream_back_in_enu_matches_the_trajectory_samples(flown, plann
     assert all(b > a for a, b in zip(matched, matched[1:]))  # in order
 
 
-def test_vehicle_reaches_the_goal_within_the_acceptance_radius(flown, map1):
+def test_vehicle_reaches_the_goal_within_the_acceptance_radius(flown, map1_flight):
     final_enu = flown.frame.ned_to_enu(np.array(flown.sim.position_ned))[0]
-    assert np.linalg.norm(final_enu - np.array(map1.goal)) <= map1.vehicle.acceptance_radius_m
+    assert np.linalg.norm(final_enu - np.array(map1_flight.goal)) <= map1_flight.vehicle.acceptance_radius_m
     assert flown.report.reached_goal and flown.report.goal_distance_m <= 0.5
 
 
@@ -172,8 +177,8 @@ def test_speedup_made_it_faster_than_real_time(flown, planned):
 # ------------------------------------------------------------------------------------------- link loss
 
 @pytest.mark.parametrize("kind", ["pymavlink", "mavsdk"])
-def test_link_loss_mid_flight_ends_in_hold_with_a_flight_error(map1, planned, kind):
-    fake, sim = sim_at_start(map1, "px4", speedup=SPEEDUP)
+def test_link_loss_mid_flight_ends_in_hold_with_a_flight_error(map1_flight, planned, kind):
+    fake, sim = sim_at_start(map1_flight, "px4", speedup=SPEEDUP)
     cut = threading.Event()
 
     def cut_the_link() -> None:
@@ -192,7 +197,7 @@ def test_link_loss_mid_flight_ends_in_hold_with_a_flight_error(map1, planned, ki
         watcher = threading.Thread(target=cut_the_link, daemon=True)
         watcher.start()
         try:
-            flight = OffboardFlight(backend, map1, planned.problem.world, planned.trajectory,
+            flight = OffboardFlight(backend, map1_flight, planned.problem.world, planned.trajectory,
                                     options(link_timeout_s=0.5))
             started = time.monotonic()
             with pytest.raises(OffboardAborted) as caught:
@@ -218,11 +223,11 @@ def test_link_loss_mid_flight_ends_in_hold_with_a_flight_error(map1, planned, ki
 
 # ------------------------------------------------------------------------------------------- other endings
 
-def test_mavsdk_listening_with_udpin_discovers_a_sending_vehicle(map1):
+def test_mavsdk_listening_with_udpin_discovers_a_sending_vehicle(map1_flight):
     from uavgso.link.testing import free_udp_port
 
     port = free_udp_port()
-    fake, sim = sim_at_start(map1, "ardupilot", speedup=SPEEDUP, address=f"udpout:127.0.0.1:{port}")
+    fake, sim = sim_at_start(map1_flight, "ardupilot", speedup=SPEEDUP, address=f"udpout:127.0.0.1:{port}")
     with fake:
         backend = MavsdkBackend(f"udpin://127.0.0.1:{port}", connect_timeout_s=5.0)
         backend.open()
@@ -240,8 +245,8 @@ def test_mavsdk_listening_with_udpin_discovers_a_sending_vehicle(map1):
     assert geo.origin.lat_deg == pytest.approx(sim.origin.lat_deg) and geo.home.alt_m == pytest.approx(488.0)
 
 
-def test_a_pilot_taking_over_ends_the_stream_without_a_fight(map1, planned):
-    fake, sim = sim_at_start(map1, "px4", speedup=SPEEDUP)
+def test_a_pilot_taking_over_ends_the_stream_without_a_fight(map1_flight, planned):
+    fake, sim = sim_at_start(map1_flight, "px4", speedup=SPEEDUP)
     with fake:
         backend = make_backend("pymavlink", fake)
         backend.open()
@@ -261,7 +266,7 @@ def test_a_pilot_taking_over_ends_the_stream_without_a_fight(map1, planned):
         threading.Thread(target=take_over, daemon=True).start()
         try:
             with pytest.raises(OffboardAborted) as caught:
-                OffboardFlight(backend, map1, planned.problem.world, planned.trajectory, options()).run()
+                OffboardFlight(backend, map1_flight, planned.problem.world, planned.trajectory, options()).run()
         finally:
             pilot.close()
             backend.close()
@@ -270,12 +275,12 @@ def test_a_pilot_taking_over_ends_the_stream_without_a_fight(map1, planned):
     assert sim.modes[-1].mode == "POSCTL"
 
 
-def test_abort_from_another_thread_stops_safely(map1, planned):
-    fake, sim = sim_at_start(map1, "px4", speedup=SPEEDUP)
+def test_abort_from_another_thread_stops_safely(map1_flight, planned):
+    fake, sim = sim_at_start(map1_flight, "px4", speedup=SPEEDUP)
     with fake:
         backend = make_backend("pymavlink", fake)
         backend.open()
-        flight = OffboardFlight(backend, map1, planned.problem.world, planned.trajectory, options())
+        flight = OffboardFlight(backend, map1_flight, planned.problem.world, planned.trajectory, options())
 
         def stop_it() -> None:
             deadline = time.monotonic() + 30

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from pathlib import Path
@@ -80,7 +81,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate-hz", type=float, default=20.0, metavar="HZ",
                    help="setpoints per second of vehicle time (default 20; PX4 needs > 2)")
     p.add_argument("--arm", action="store_true", help="arm and take off to the start's height first")
-    p.add_argument("--accel", action="store_true", help="send acceleration feed-forward too")
+    p.add_argument("--takeoff-m", type=float, metavar="M",
+                   help="with --arm: take off to this height above home (default: the start's height, at least "
+                        "1 m); the lead-in then flies to the start")
+    p.add_argument("--trajectory", choices=("blend", "rest"), metavar="blend|rest",
+                   help="blend: through the waypoints without stopping (the plan's default); rest: stop at every "
+                        "waypoint, the paper's quintic, exactly on the straight legs")
+    p.add_argument("--accel", action=argparse.BooleanOptionalAction, default=True,
+                   help="send acceleration feed-forward too (default; --no-accel: position and velocity only)")
+    p.add_argument("--corridor-m", type=float, metavar="M",
+                   help="hold and fail (exit 7) when the vehicle strays farther than this from the planned path "
+                        "(default: the mission's flight.corridor_m, else its safety_margin_m)")
+    p.add_argument("--correction-gain", type=float, default=0.6, metavar="G",
+                   help="integral gain (1/s) of the correction that removes the vehicle's slow offset from the "
+                        "trajectory (default 0.6; 0 turns it off)")
     p.add_argument("--yaw", default="path", metavar="path|DEG",
                    help="yaw along the path (default) or fixed, in degrees from north (clockwise)")
     p.add_argument("--origin", choices=("auto", "global", "here", "identity"), default="auto",
@@ -179,10 +193,16 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
             yaw = float(yaw)
         except ValueError:
             raise UsageError(f"--yaw must be 'path' or a number of degrees, got {args.yaw!r}") from None
+    from ..offboard.correction import CorrectionOptions
+
+    if not (args.correction_gain >= 0 and math.isfinite(args.correction_gain)):
+        raise UsageError(f"--correction-gain must be a finite number >= 0, got {args.correction_gain:g}")
     stream = stream_options(args.rate_hz, args.speedup, acceptance_radius_m=acceptance_radius_m,
-                            link_timeout_s=args.link_timeout_s)
+                            link_timeout_s=args.link_timeout_s,
+                            correction=CorrectionOptions(gain_per_s=args.correction_gain))
     return FlightOptions(stream=stream, arm=args.arm, yaw=yaw, acceleration=args.accel, origin=args.origin,
-                         max_lead_in_m=args.max_lead_in_m)
+                         max_lead_in_m=args.max_lead_in_m, corridor_m=args.corridor_m, takeoff_height_m=args.takeoff_m,
+                         trajectory_mode=args.trajectory)
 
 
 def run_fly(args: argparse.Namespace) -> int:
@@ -217,4 +237,9 @@ def run_fly(args: argparse.Namespace) -> int:
     else:
         for line in report.lines():
             print(line)
+    if not report.safe:
+        print(f"uavgso: error: unsafe flight: {report.track_points_in_obstacles} track points inside obstacles "
+              f"inflated by {spec.safety_margin_m:g} m, deviation up to {report.max_deviation_m:.2f} m "
+              f"(corridor {report.corridor_m:g} m)", file=sys.stderr)
+        return 7
     return 0

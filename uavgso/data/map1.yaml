@@ -1,3 +1,5 @@
+# The demo's mission: Map 1 of the paper as flown (missions/flight/map1.yaml): safety margin 0.1 m,
+# corridor 0.6 m (plans keep that clearance beyond the margin; fly holds the vehicle outside it).
 # Paper (Sharma et al.), Tables 2-3: Map 1. Typo in obstacle 1 fixed per NOTES.md.
 name: map1
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_amsl_m: 488.0}
@@ -5,7 +7,8 @@ bounds:
   min: [0, -5, 0]
   max: [10, 20, 6]
 grid: {step_m: 0.25}
-safety_margin_m: 0.0
+safety_margin_m: 0.1
+flight: {corridor_m: 0.6}
 cost: {k1: 1.0, k2: 1.0, k3: 80.0, fuel: length}
 planner: {algorithm: mgso, population: 25, iterations: 40, seed: 1}
 obstacles:

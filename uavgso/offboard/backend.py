@@ -106,6 +106,10 @@ class OffboardBackend(Protocol):
 
     def geo(self, timeout_s: float) -> VehicleGeo: ...
 
+    def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
+        """The named float parameters the vehicle has (missing ones left out)."""
+        ...
+
     def send_setpoint(self, setpoint: Setpoint) -> None: ...
 
     def stop_setpoints(self) -> None:

@@ -6,10 +6,15 @@
    unless already in a mode that can arm), arm, read home again (both autopilots reset it at arming),
    take off to the start's height (at least 1 m) and wait until there; without ``arm`` the vehicle must be
    armed (and normally airborne) already;
-3. plan a straight rest-to-rest lead-in from where the vehicle is to the trajectory's start (refused if
-   longer than ``max_lead_in_m`` or if it is not free of the inflated obstacles), sample lead-in and
-   trajectory into setpoints and check every setpoint is in free space;
-4. stream them (:class:`~uavgso.offboard.streamer.OffboardStreamer`) and build the report.
+3. read the vehicle's motion limits from its parameters (:mod:`uavgso.offboard.limits`) and, where the
+   mission asks for more, re-time the trajectory within what both allow;
+4. plan a lead-in from where the vehicle is to the trajectory's start: straight (rest to rest) when that
+   is free, else around the obstacles with the exact grid planner (refused if longer than
+   ``max_lead_in_m``); sample lead-in and trajectory into setpoints and check every setpoint is free;
+5. stream them (:class:`~uavgso.offboard.streamer.OffboardStreamer`) with every position checked
+   against the safety corridor (:mod:`uavgso.offboard.corridor`: within ``corridor_m`` of the planned
+   path, outside the obstacles inflated by the safety margin); the first violation commands hold and
+   ends the flight (exit 7). Then build the report.
 """
 
 from __future__ import annotations
@@ -23,13 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FlightError, UsageError
+from ..errors import FlightError, MissionFileError, PlanningError, UsageError
 from ..geometry import World
 from ..mission.compiler import MIN_TAKEOFF_ALT_M
 from ..spec import MissionSpec
-from ..trajectory import Trajectory
-from .backend import OffboardBackend, PendingCommand
+from ..trajectory import Trajectory, plan_trajectory
+from .backend import OffboardBackend, PendingCommand, PositionSample
+from .corridor import Corridor
 from .frames import LocalFrame, frame_from_here, frame_from_vehicle
+from .limits import VehicleLimits, flight_vehicle, read_limits
 from .report import FlightReport, build_report
 from .setpoints import SetpointSeries, rest_to_rest, sample_setpoints, series_to_enu
 from .streamer import OffboardStreamer, ProgressFn, StreamLog, StreamOptions
@@ -39,6 +46,7 @@ log = logging.getLogger(__name__)
 ORIGIN_METHODS = ("auto", "global", "here", "identity")
 _LEAD_IN_MIN_M = 0.05
 _POSITION_SLACK_M = 0.2
+_TAKEOFF_TOLERANCE_M = 0.3  # height (m) and speed (m/s) within which the takeoff counts as settled
 
 StageFn = Callable[[str], None]
 
@@ -46,21 +54,30 @@ StageFn = Callable[[str], None]
 @dataclass(frozen=True, slots=True)
 class FlightOptions:
     """How to fly: stream timing (see StreamOptions), arming, yaw, acceleration feed-forward, the origin
-    mapping, the longest lead-in and the time allowed (vehicle seconds) for takeoff."""
+    mapping, the longest lead-in, the corridor half-width (None: the mission's ``corridor_m``), whether to
+    keep within the vehicle's own limits, the time allowed (vehicle seconds) for takeoff and how long the
+    vehicle must then hold its height before the flight starts."""
 
     stream: StreamOptions = StreamOptions()
     arm: bool = False
     yaw: str | float = "path"
-    acceleration: bool = False
+    acceleration: bool = True
     origin: str = "auto"
     max_lead_in_m: float = 5.0
+    corridor_m: float | None = None
+    vehicle_limits: bool = True
     takeoff_timeout_s: float = 60.0
+    takeoff_settle_s: float = 2.0
+    takeoff_height_m: float | None = None
+    trajectory_mode: str | None = None
     geo_timeout_s: float = 3.0
     command_timeout_s: float = 5.0
 
     def __post_init__(self) -> None:
         if self.origin not in ORIGIN_METHODS:
             raise UsageError(f"origin must be one of {', '.join(ORIGIN_METHODS)}, got {self.origin!r}")
+        if self.corridor_m is not None and not (self.corridor_m >= 0 and math.isfinite(self.corridor_m)):
+            raise UsageError(f"the corridor must be a finite number of metres >= 0, got {self.corridor_m}")
 
 
 class OffboardFlight:
@@ -79,6 +96,9 @@ class OffboardFlight:
         self.frame: LocalFrame | None = None
         self.phases: list[tuple[str, SetpointSeries]] = []
         self.stream_log: StreamLog | None = None
+        self.corridor: Corridor | None = None
+        self.limits = VehicleLimits()
+        self.vehicle = spec.vehicle  # the mission's limits, lowered to the vehicle's own before streaming
         self._home_amsl_m: float | None = None
 
     def abort(self, reason: str) -> None:
@@ -130,7 +150,7 @@ class OffboardFlight:
             self._stage("armed")
         frame = self._frame(here_ned)
         height = float(frame.ned_to_enu(here_ned)[0, 2])
-        target = max(float(self.spec.start[2]), MIN_TAKEOFF_ALT_M)
+        target = self.options.takeoff_height_m or max(float(self.spec.start[2]), MIN_TAKEOFF_ALT_M)
         if height > 0.3:
             self._stage(f"already airborne at {height:.1f} m: no takeoff")
             return frame
@@ -140,13 +160,20 @@ class OffboardFlight:
         self._wait(backend.takeoff(target, self._home_amsl_m), f"take off to {target:.1f} m")
         scale = self.options.stream.time_scale
         deadline = time.monotonic() + self.options.takeoff_timeout_s / scale
+        settled_since: float | None = None
         while True:
             status = backend.status()
             if status.position is not None:
                 z = float(frame.ned_to_enu(status.position.position_ned_m)[0, 2])
-                vz = status.position.velocity_ned_m_s[2]
-                if abs(z - target) < 0.1 and abs(vz) < 0.1:
-                    break
+                speed = float(np.linalg.norm(status.position.velocity_ned_m_s))
+                # A real vehicle's height estimate jumps right after liftoff (PX4 SIH: 1.5 m, back within
+                # ~8 s): only a height that stays put counts as reached.
+                if abs(z - target) < _TAKEOFF_TOLERANCE_M and speed < _TAKEOFF_TOLERANCE_M:
+                    settled_since = time.monotonic() if settled_since is None else settled_since
+                    if (time.monotonic() - settled_since) * scale >= self.options.takeoff_settle_s:
+                        break
+                else:
+                    settled_since = None
             if time.monotonic() > deadline:
                 raise FlightError(f"the vehicle did not reach the takeoff height {target:.1f} m within "
                                   f"{self.options.takeoff_timeout_s:g} s")
@@ -162,33 +189,54 @@ class OffboardFlight:
             except Exception as exc:  # noqa: BLE001 - best effort on the way out
                 log.warning("could not command hold: %s", exc)
 
+    def _lead_in(self, here_enu: np.ndarray, start: np.ndarray) -> Trajectory | None:
+        """From where the vehicle is to the plan's start: straight when free, else planned around the obstacles."""
+        distance = float(np.linalg.norm(start - here_enu))
+        if distance <= _LEAD_IN_MIN_M:
+            return None
+        opts = self.options
+        if distance > opts.max_lead_in_m:
+            raise FlightError(f"the vehicle is {distance:.1f} m from the plan's start (more than the "
+                              f"{opts.max_lead_in_m:g} m lead-in allowed): bring it closer first")
+        # The vehicle's own position is measured, not planned: the map's bounds stretch to take it in (a
+        # start on a bounds face), its obstacles never.
+        world = _stretched(self.world, here_enu)
+        if not world.points_free(here_enu[None, :])[0]:
+            raise FlightError(f"the vehicle ({np.round(here_enu, 2).tolist()}) is inside an obstacle inflated "
+                              f"by the plan's {self.world.margin:g} m margin: move it clear first")
+        vehicle = self.vehicle
+        if world.segments_free(here_enu[None, :], start[None, :])[0]:
+            return rest_to_rest(here_enu, start, vehicle.cruise_speed_m_s, vehicle.max_accel_m_s2)
+        from ..pipeline import run_pipeline
+
+        lo, hi = world.bounds_lo, world.bounds_hi
+        spec = self.spec.model_copy(update={"start": tuple(here_enu.tolist()), "goal": tuple(start.tolist()),
+                                            "bounds": self.spec.bounds.model_copy(update={"min": tuple(lo.tolist()),
+                                                                                          "max": tuple(hi.tolist())})})
+        try:
+            lead = run_pipeline(spec, "optimal").trajectory
+        except (PlanningError, MissionFileError) as exc:
+            raise FlightError(f"no lead-in from the vehicle ({np.round(here_enu, 2).tolist()}) to the plan's start: "
+                              f"{exc}") from None
+        length = float(np.sum(np.linalg.norm(np.diff(lead.waypoints, axis=0), axis=1)))
+        if length > opts.max_lead_in_m:
+            raise FlightError(f"the lead-in around the obstacles to the plan's start is {length:.1f} m (more than "
+                              f"the {opts.max_lead_in_m:g} m allowed): bring the vehicle closer first")
+        self._stage(f"lead-in planned around the obstacles: {length:.1f} m")
+        return lead
+
     def _series(self, frame: LocalFrame, here_ned: np.ndarray) -> list[tuple[str, SetpointSeries]]:
         opts = self.options
         rate = opts.stream.rate_hz
         main = sample_setpoints(self.trajectory, frame, rate, yaw=opts.yaw, acceleration=opts.acceleration)
         here_enu = frame.ned_to_enu(here_ned)[0]
-        start = self.trajectory.evaluate(0.0)[0]
-        distance = float(np.linalg.norm(start - here_enu))
         phases: list[tuple[str, SetpointSeries]] = []
-        if distance > opts.max_lead_in_m:
-            raise FlightError(f"the vehicle is {distance:.1f} m from the plan's start (more than the "
-                              f"{opts.max_lead_in_m:g} m lead-in allowed): bring it closer first")
-        if distance > _LEAD_IN_MIN_M:
-            # The vehicle's own position is measured, not planned: allow it a little outside the map's
-            # bounds (a start on a bounds face), never inside an inflated obstacle.
-            lenient = dataclasses.replace(self.world, bounds_lo=self.world.bounds_lo - _POSITION_SLACK_M,
-                                          bounds_hi=self.world.bounds_hi + _POSITION_SLACK_M)
-            if not (lenient.points_free(here_enu[None, :])[0]
-                    and lenient.segments_free(here_enu[None, :], start[None, :])[0]):
-                raise FlightError(f"the straight lead-in from the vehicle ({np.round(here_enu, 2).tolist()}) to "
-                                  f"the plan's start is not free of obstacles (or leaves the map)")
-            vehicle = self.spec.vehicle
-            lead = rest_to_rest(here_enu, start, vehicle.cruise_speed_m_s, vehicle.max_accel_m_s2)
+        lead = self._lead_in(here_enu, self.trajectory.evaluate(0.0)[0])
+        if lead is not None:
             phases.append(("lead-in", sample_setpoints(lead, frame, rate, yaw=float(main.yaw_deg[0]),
                                                        acceleration=opts.acceleration)))
         phases.append(("trajectory", main))
-        lenient = dataclasses.replace(self.world, bounds_lo=self.world.bounds_lo - _POSITION_SLACK_M,
-                                      bounds_hi=self.world.bounds_hi + _POSITION_SLACK_M)
+        lenient = _stretched(self.world, here_enu)
         for name, series in phases:
             enu, _ = series_to_enu(series, frame)
             bad = np.flatnonzero(~(lenient if name == "lead-in" else self.world).points_free(enu))
@@ -196,6 +244,33 @@ class OffboardFlight:
                 raise FlightError(f"{name} setpoint {int(bad[0])} at {np.round(enu[bad[0]], 3).tolist()} is not in "
                                   "free space: refusing to fly")
         return phases
+
+    def _corridor(self, frame: LocalFrame, here_ned: np.ndarray) -> Corridor:
+        """The planned path (from where the vehicle is, lead-in included), the bound and the safety-margin world."""
+        path = [frame.ned_to_enu(here_ned)] + [series_to_enu(series, frame)[0] for _, series in self.phases]
+        bound = self.options.corridor_m if self.options.corridor_m is not None else self.spec.corridor_m
+        return Corridor(np.vstack(path), bound, World.from_spec(self.spec, margin=self.spec.safety_margin_m))
+
+    def _monitor(self, frame: LocalFrame, corridor: Corridor):  # noqa: ANN202 - a MonitorFn
+        def check(sample: PositionSample) -> str | None:
+            return corridor.violation(frame.ned_to_enu(sample.position_ned_m)[0])
+        return check
+
+    def _apply_vehicle_limits(self) -> None:
+        """Re-time the trajectory if the mission asks for more than the vehicle's parameters allow (or for
+        another trajectory mode)."""
+        mode = self.options.trajectory_mode or self.trajectory.mode
+        capped = vehicle = self.spec.vehicle
+        if self.options.vehicle_limits:
+            self.limits = read_limits(self.backend.autopilot, self.backend.read_params)
+            capped = flight_vehicle(vehicle, self.limits)
+            self._stage(f"vehicle limits: {self.limits.describe()}")
+        if capped == vehicle and mode == self.trajectory.mode:
+            return
+        self.vehicle = capped
+        self._stage(f"trajectory ({mode}) re-timed: speed {capped.max_speed_m_s:g} m/s (cruise "
+                    f"{capped.cruise_speed_m_s:g}), acceleration {capped.max_accel_m_s2:g} m/s^2")
+        self.trajectory = plan_trajectory(self.trajectory.waypoints, self.world, capped, mode=mode)
 
     # ------------------------------------------------------------------------------------ run
     def run(self) -> FlightReport:
@@ -214,7 +289,12 @@ class OffboardFlight:
             raise
         self.frame = frame
         self._stage(f"frame: {frame.describe()}")
+        self._apply_vehicle_limits()
         self.phases = self._series(frame, here)
+        self.corridor = self._corridor(frame, here)
+        self.streamer.monitor = self._monitor(frame, self.corridor)
+        self._stage(f"corridor: {self.corridor.bound_m:g} m around the planned path, obstacles inflated by "
+                    f"{self.spec.safety_margin_m:g} m")
         total = sum(s.duration_s for _, s in self.phases)
         self._stage(f"streaming {sum(len(s) for _, s in self.phases)} setpoints ({total:.1f} s) at "
                     f"{self.options.stream.rate_hz:g} Hz through {self.backend.name}")
@@ -223,9 +303,10 @@ class OffboardFlight:
 
     def report(self, stream_log) -> FlightReport:  # noqa: ANN001 - StreamLog, partial logs included
         """The report of a (possibly aborted) flight of this plan."""
-        assert self.frame is not None
+        assert self.frame is not None and self.corridor is not None
         planned = self.trajectory.report.min_clearance_m if self.trajectory.report is not None else None
-        return build_report(stream_log, self.frame, self.world, acceptance_radius_m=self.options.stream.acceptance_radius_m,
+        return build_report(stream_log, self.frame, self.corridor,
+                            acceptance_radius_m=self.options.stream.acceptance_radius_m,
                             planned_min_clearance_m=planned)
 
 
@@ -236,3 +317,10 @@ def stream_options(rate_hz: float = 20.0, time_scale: float = 1.0, *, acceptance
         raise UsageError(f"--rate-hz must be at least 2 (PX4 needs more than 2 Hz), got {rate_hz:g}")
     return StreamOptions(rate_hz=rate_hz, time_scale=time_scale, acceptance_radius_m=acceptance_radius_m,
                          link_timeout_s=link_timeout_s, **more)
+
+
+def _stretched(world: World, point_enu: np.ndarray) -> World:
+    """``world`` with its bounds grown to take in ``point_enu`` and a little slack around it."""
+    lo = np.minimum(world.bounds_lo, point_enu - _POSITION_SLACK_M)
+    hi = np.maximum(world.bounds_hi, point_enu + _POSITION_SLACK_M)
+    return dataclasses.replace(world, bounds_lo=lo, bounds_hi=hi)

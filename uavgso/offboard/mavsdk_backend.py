@@ -161,6 +161,10 @@ class MavsdkBackend:
         self._action = Action(system)
         self._telemetry = Telemetry(system)
         self._direct = MavlinkDirect(system)
+        try:  # ArduPilot streams nothing until asked; PX4 takes the rate too
+            self._telemetry.set_rate_position_velocity_ned(50.0)
+        except Exception as exc:  # noqa: BLE001 - a vehicle that refuses keeps its own rate
+            log.info("MAVSDK could not set the position rate: %s", exc)
         self._telemetry.subscribe_position_velocity_ned(self._on_position)
         self._telemetry.subscribe_flight_mode(self._on_mode)
         self._telemetry.subscribe_armed(self._on_armed)
@@ -230,6 +234,22 @@ class MavsdkBackend:
                 break
             time.sleep(0.05)
         return VehicleGeo(origin, home)
+
+    def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
+        """The named float parameters (MAVSDK's Param plugin); missing ones are left out."""
+        from mavsdk.plugins.param import Param, ParamError
+
+        param = Param(self._system)
+        values: dict[str, float] = {}
+        deadline = time.monotonic() + timeout_s
+        for name in names:
+            if time.monotonic() > deadline:
+                break
+            try:
+                values[name] = float(param.get_param_float(name))
+            except ParamError as exc:
+                log.info("MAVSDK could not read %s: %s", name, exc)
+        return values
 
     # ------------------------------------------------------------------------------------ setpoints
     def send_setpoint(self, setpoint: Setpoint) -> None:

@@ -243,6 +243,31 @@ class PymavlinkBackend:
                     home = point
         return VehicleGeo(origin, home)
 
+    def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
+        """The named parameters' values (PARAM_REQUEST_READ, asked again every 0.5 s); missing ones are left out.
+        Every parameter named here is a float (PX4 encodes integers bytewise, so they would not read)."""
+        conn = self.connection
+        values: dict[str, float] = {}
+        deadline = time.monotonic() + timeout_s
+        next_ask = 0.0
+        with conn.subscribe("PARAM_VALUE") as sub:
+            while len(values) < len(names) and time.monotonic() < deadline:
+                if time.monotonic() >= next_ask:
+                    for name in names:
+                        if name not in values:
+                            conn.send("param_request_read", target_system=conn.target_system,
+                                      target_component=conn.target_component, param_id=name.encode(),
+                                      param_index=-1)
+                    next_ask = time.monotonic() + 0.5
+                msg = sub.get(min(0.1, max(0.0, deadline - time.monotonic())))
+                if msg is None:
+                    continue
+                name = msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
+                name = name.rstrip("\x00")
+                if name in names:
+                    values[name] = float(msg.param_value)
+        return values
+
     # ------------------------------------------------------------------------------------ setpoints
     def send_setpoint(self, setpoint: Setpoint) -> None:
         conn = self.connection

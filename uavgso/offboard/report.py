@@ -4,8 +4,10 @@ Tracking error: each position received during the trajectory phase is compared w
 setpoint position at the same trajectory time (the position's arrival time, in vehicle seconds since
 the phase's first setpoint; setpoints are interpolated linearly, far below a millimetre off at 20 Hz).
 Clearance: the whole flown track (positions from the mode switch to the stop), mapped back to the plan's
-ENU frame, against the raw obstacles (``World.clearance``); points inside the inflated obstacles are
-counted too.
+ENU frame, against the raw obstacles (``World.clearance``); points inside the obstacles inflated by the
+safety margin are counted too. Deviation: each track point's distance from the planned path (the
+corridor's polyline). A flight is *safe* when no track point entered an inflated obstacle and none left
+the corridor; ``uavgso fly`` exits 7 for any other.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import World
+from .corridor import Corridor
 from .frames import LocalFrame
 from .streamer import PhaseLog, StreamLog
 
@@ -50,8 +52,18 @@ class FlightReport:
     final_mode: str
     hold_confirmed: bool
     clock_ratio: float | None
+    corridor_m: float
+    max_deviation_m: float
+    rms_deviation_m: float
+    violation: str | None
     flown_enu: FloatArray = field(repr=False)
     flown_vehicle_s: FloatArray = field(repr=False)
+
+    @property
+    def safe(self) -> bool:
+        """No track point inside an inflated obstacle or outside the corridor."""
+        return (self.violation is None and self.track_points_in_obstacles == 0
+                and not self.max_deviation_m > self.corridor_m)
 
     def lines(self) -> list[str]:
         """The human-readable report (one fact per line)."""
@@ -66,6 +78,8 @@ class FlightReport:
             f"flown track: min clearance {self.min_clearance_m:.3f} m"
             + (f" (planned {self.planned_min_clearance_m:.3f} m)" if self.planned_min_clearance_m is not None else "")
             + f", {self.track_points_in_obstacles} points inside inflated obstacles",
+            f"deviation from the planned path: max {self.max_deviation_m:.3f} m, RMS {self.rms_deviation_m:.3f} m "
+            f"(corridor {self.corridor_m:g} m): {'safe' if self.safe else 'UNSAFE'}",
             f"goal: {'reached' if self.reached_goal else 'NOT reached'}, {self.goal_distance_m:.3f} m away "
             f"(acceptance radius {self.acceptance_radius_m:g} m)",
             f"ended in {self.final_mode or 'an unknown mode'} "
@@ -78,7 +92,8 @@ class FlightReport:
                 "rate_hz", "time_scale", "late_ticks", "skipped_ticks", "worst_late_ms", "tracking_samples",
                 "tracking_max_m", "tracking_rms_m", "min_clearance_m", "planned_min_clearance_m",
                 "track_points_in_obstacles", "goal_distance_m", "reached_goal", "acceptance_radius_m", "final_mode",
-                "hold_confirmed", "clock_ratio")
+                "hold_confirmed", "clock_ratio", "corridor_m", "max_deviation_m", "rms_deviation_m", "violation",
+                "safe")
         return {k: getattr(self, k) for k in keys}
 
 
@@ -115,19 +130,16 @@ def flown_track(log: StreamLog) -> tuple[FloatArray, FloatArray]:
     return pos, times
 
 
-def build_report(log: StreamLog, frame: LocalFrame, world: World, *, acceptance_radius_m: float,
+def build_report(log: StreamLog, frame: LocalFrame, corridor: Corridor, *, acceptance_radius_m: float,
                  planned_min_clearance_m: float | None = None) -> FlightReport:
     """The report of one streamed flight (complete or aborted)."""
     errors = tracking_errors(log)
     ned, times = flown_track(log)
     enu = frame.ned_to_enu(ned) if len(ned) else np.zeros((0, 3))
+    world = corridor.world
     clearance = float(world.clearance(enu).min()) if len(enu) else math.nan
-    inside = 0
-    if len(enu):
-        hit = np.zeros(len(enu), dtype=bool)
-        for solid in world.inflated:
-            hit |= solid.contains(enu)
-        inside = int(hit.sum())
+    inside = int(world.inside_inflated(enu).sum()) if len(enu) else 0
+    deviation = corridor.deviation(enu) if len(enu) else np.zeros(0)
     lead = _phase(log, "lead-in")
     traj = _phase(log, "trajectory")
     end = log.stopped_wall_s if not math.isnan(log.stopped_wall_s) else log.prestream_started_wall_s
@@ -142,4 +154,6 @@ def build_report(log: StreamLog, frame: LocalFrame, world: World, *, acceptance_
         min_clearance_m=clearance, planned_min_clearance_m=planned_min_clearance_m, track_points_in_obstacles=inside,
         goal_distance_m=log.goal_distance_m, reached_goal=log.reached_goal, acceptance_radius_m=acceptance_radius_m,
         final_mode=log.final_mode, hold_confirmed=log.hold_confirmed, clock_ratio=log.clock_ratio,
-        flown_enu=enu, flown_vehicle_s=times)
+        corridor_m=corridor.bound_m, max_deviation_m=float(deviation.max()) if len(deviation) else math.nan,
+        rms_deviation_m=float(np.sqrt(np.mean(deviation**2))) if len(deviation) else math.nan,
+        violation=log.violation, flown_enu=enu, flown_vehicle_s=times)

@@ -21,6 +21,7 @@ at the wrong speed, so it is refused before the mode switch.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
@@ -33,6 +34,7 @@ import numpy as np
 from ..errors import FlightError, UsageError
 from . import modes
 from .backend import OffboardBackend, PendingCommand, PositionSample
+from .correction import CorrectionOptions, TrackingCorrection
 from .scheduler import RateScheduler, TickStats
 from .setpoints import Setpoint, SetpointSeries
 
@@ -53,10 +55,11 @@ class StreamOptions:
     prestream_s: float = 1.2
     link_timeout_s: float = 1.5
     mode_timeout_s: float = 3.0
-    hold_timeout_s: float = 1.5
+    hold_timeout_s: float = 3.0  # PX4 heartbeats come at 1 Hz: the new mode shows up to 1 s after the ACK
     settle_timeout_s: float = 10.0
     acceptance_radius_m: float = 0.5
     check_clock: bool = True
+    correction: CorrectionOptions = CorrectionOptions()
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "time_scale", "link_timeout_s", "mode_timeout_s", "hold_timeout_s"):
@@ -108,6 +111,7 @@ class StreamLog:
     reached_goal: bool = False
     goal_distance_m: float = math.nan
     outcome: str = "not started"
+    violation: str | None = None  # the monitor's reason, when it stopped the flight
 
 
 class OffboardAborted(FlightError):
@@ -130,16 +134,22 @@ class _Stop(Exception):
 
 
 ProgressFn = Callable[[Progress], None]
+#: Safety check of one position: None when safe, else the reason to stop (one line).
+MonitorFn = Callable[[PositionSample], str | None]
+_FRESH_POSITION_S = 0.3  # older positions do not feed the tracking correction
+_ALONG_MIN_SPEED_M_S = 0.2  # below this reference speed the whole error is corrected
 
 
 class OffboardStreamer:
     """Runs the sequence of the module docstring on one backend."""
 
     def __init__(self, backend: OffboardBackend, options: StreamOptions = StreamOptions(), *,
-                 on_progress: ProgressFn | None = None) -> None:
+                 on_progress: ProgressFn | None = None, monitor: MonitorFn | None = None) -> None:
         self.backend = backend
         self.options = options
         self.on_progress = on_progress
+        self.monitor = monitor
+        self.correction = TrackingCorrection(options.correction)
         self._abort_reason: str | None = None
         self._abort_lock = threading.Lock()
         self._last_sent: Setpoint | None = None
@@ -199,8 +209,17 @@ class OffboardStreamer:
         flight.sent += 1
 
     def _watch(self, flight: StreamLog, *, in_offboard: bool, now: float | None = None) -> None:
-        """The watchdog; raises _Stop. Also collects positions."""
-        flight.positions.extend(self.backend.drain_positions())
+        """The watchdog; raises _Stop. Also collects positions and checks each against the monitor."""
+        fresh = self.backend.drain_positions()
+        flight.positions.extend(fresh)
+        if self.monitor is not None:
+            for sample in fresh:
+                if sample.wall_s < flight.prestream_started_wall_s:
+                    continue  # heard before this flight began (e.g. on the ground before takeoff)
+                reason = self.monitor(sample)
+                if reason is not None:
+                    flight.violation = reason
+                    raise _Stop(reason)
         status = self.backend.status()
         now = time.monotonic() if now is None else now
         with self._abort_lock:
@@ -294,7 +313,8 @@ class OffboardStreamer:
             # samples); after missed ticks the index has jumped, so this stays in step with the vehicle
             t = (tick - first_tick) / opts.rate_hz
             i = series.index_at(t)
-            setpoint = series.setpoint(i)
+            self._correct(phase, now)
+            setpoint = self._corrected(series.setpoint(i))
             self._send(flight, setpoint)
             self._watch(flight, in_offboard=True, now=now)
             if self.on_progress is not None:
@@ -304,17 +324,50 @@ class OffboardStreamer:
                 phase.ended_wall_s = now
                 return
 
-    def _tracking_error(self, phase: PhaseLog) -> float | None:
-        """Distance from the latest position to where the phase's setpoints were at the time it was measured
-        (its arrival), as the report measures it; comparing with the newest setpoint would add the
-        telemetry's age to the error."""
+    def _error_vector(self, phase: PhaseLog) -> np.ndarray | None:
+        """Where the phase's setpoints were when the latest position was measured (its arrival) minus that
+        position; comparing with the newest setpoint would add the telemetry's age to the error."""
         position = self.backend.status().position
         if position is None or position.wall_s < phase.started_wall_s:
             return None
         series = phase.series
         t = (position.wall_s - phase.started_wall_s) * self.options.time_scale
-        ref = [float(np.interp(t, series.t_s, series.position_ned_m[:, k])) for k in range(3)]
-        return math.dist(position.position_ned_m, ref)
+        ref = np.array([np.interp(t, series.t_s, series.position_ned_m[:, k]) for k in range(3)])
+        return ref - np.asarray(position.position_ned_m)
+
+    def _cross_track_error(self, phase: PhaseLog) -> np.ndarray | None:
+        """The error vector without its component along the path: the vehicle's lag along the path is left
+        alone (correcting it winds the offset up and overshoots every stop), its offset across is not."""
+        error = self._error_vector(phase)
+        position = self.backend.status().position
+        if error is None or position is None:
+            return error
+        series = phase.series
+        t = (position.wall_s - phase.started_wall_s) * self.options.time_scale
+        vel = np.array([np.interp(t, series.t_s, series.velocity_ned_m_s[:, k]) for k in range(3)])
+        speed = float(np.linalg.norm(vel))
+        if speed < _ALONG_MIN_SPEED_M_S:
+            return error
+        along = vel / speed
+        return error - float(error @ along) * along
+
+    def _tracking_error(self, phase: PhaseLog) -> float | None:
+        """Distance from the latest position to the setpoints' reference at its time, as the report measures it."""
+        error = self._error_vector(phase)
+        return None if error is None else float(np.linalg.norm(error))
+
+    def _correct(self, phase: PhaseLog, now: float) -> None:
+        """Feed the tracking correction with the latest position, if fresh (see :mod:`.correction`)."""
+        position = self.backend.status().position
+        fresh = position is not None and now - position.wall_s < _FRESH_POSITION_S
+        self.correction.update(self._cross_track_error(phase) if fresh else None, now * self.options.time_scale)
+
+    def _corrected(self, setpoint: Setpoint) -> Setpoint:
+        offset = self.correction.offset
+        if not offset.any():
+            return setpoint
+        p = np.asarray(setpoint.position_ned_m) + offset
+        return dataclasses.replace(setpoint, position_ned_m=(float(p[0]), float(p[1]), float(p[2])))
 
     def _error(self, setpoint: Setpoint) -> float | None:
         position = self.backend.status().position
@@ -330,7 +383,7 @@ class OffboardStreamer:
         started = time.monotonic()
         while True:
             scheduler.wait()
-            self._send(flight, goal)
+            self._send(flight, self._corrected(goal))
             now = time.monotonic()
             self._watch(flight, in_offboard=True, now=now)
             error = self._error(goal)
