@@ -84,9 +84,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--takeoff-m", type=float, metavar="M",
                    help="with --arm: take off to this height above home (default: the start's height, at least "
                         "1 m); the lead-in then flies to the start")
-    p.add_argument("--trajectory", choices=("blend", "rest"), metavar="blend|rest",
-                   help="blend: through the waypoints without stopping (the plan's default); rest: stop at every "
-                        "waypoint, the paper's quintic, exactly on the straight legs")
+    p.add_argument("--trajectory", choices=("blend", "rest"), default="rest", metavar="blend|rest",
+                   help="rest (default): stop at every waypoint, the paper's quintic, exactly on the straight legs; "
+                        "blend: through the waypoints without stopping, as 'uavgso plan' reports it (on PX4 SITL "
+                        "the vehicle overshot blended corners by half a metre)")
     p.add_argument("--accel", action=argparse.BooleanOptionalAction, default=True,
                    help="send acceleration feed-forward too (default; --no-accel: position and velocity only)")
     p.add_argument("--corridor-m", type=float, metavar="M",

@@ -5,20 +5,25 @@ the path: the controller clips its velocity and acceleration targets. So a fligh
 the mission (``vehicle`` keys) and the vehicle both allow. The trajectory's one speed cap applies in every
 direction, so it is the smallest of the horizontal, climb and descent limits.
 
-Parameters (PX4 in m/s and m/s^2; ArduPilot in cm/s and cm/s^2):
+Parameters, first match wins (PX4 in m/s and m/s^2; ArduPilot 4.7+ renamed its WPNAV_* parameters in
+cm/s to WP_* in m/s, and both forms are read):
 
-============== ====================== ======================================
-limit          PX4                    ArduPilot (Copter)
-============== ====================== ======================================
-horizontal     MPC_XY_VEL_MAX         WPNAV_SPEED
-climb          MPC_Z_VEL_MAX_UP       WPNAV_SPEED_UP
-descent        MPC_Z_VEL_MAX_DN       WPNAV_SPEED_DN
-acceleration   MPC_ACC_HOR            WPNAV_ACCEL
-jerk           MPC_JERK_AUTO          PSC_JERK_XY (m/s^3)
-============== ====================== ======================================
+============== ================= ================================
+limit          PX4               ArduPilot (Copter)
+============== ================= ================================
+horizontal     MPC_XY_VEL_MAX    WP_SPD, WPNAV_SPEED (cm/s)
+climb          MPC_Z_VEL_MAX_UP  WP_SPD_UP, WPNAV_SPEED_UP (cm/s)
+descent        MPC_Z_VEL_MAX_DN  WP_SPD_DN, WPNAV_SPEED_DN (cm/s)
+acceleration   MPC_ACC_HOR       WP_ACC, WPNAV_ACCEL (cm/s^2)
+vertical acc.  MPC_ACC_UP_MAX,   WP_ACC_Z, WPNAV_ACCEL_Z (cm/s^2)
+               MPC_ACC_DOWN_MAX
+jerk           MPC_JERK_AUTO     PSC_JERK_NE, PSC_JERK_XY
+============== ================= ================================
 
-ArduPilot's GUIDED position control uses the WPNAV limits for its own path shaping, so they are the right
-bound for streamed setpoints too.
+Like the speed, the trajectory's one acceleration cap is the smallest of the horizontal and vertical
+limits. ArduPilot's GUIDED position control shapes its own path with the WP limits, so they are the right bound
+for streamed setpoints too. Seen on ArduCopter 4.8-dev SITL: WP_SPD 10, WP_SPD_UP 2.5, WP_SPD_DN 1.5,
+WP_ACC 2.5, WP_ACC_Z 1, PSC_JERK_NE 5; on PX4 main SIH: 12, 3, 1.5, 3 (up 4, down 3), MPC_JERK_AUTO 4.
 """
 
 from __future__ import annotations
@@ -29,14 +34,19 @@ from dataclasses import dataclass
 
 from ..spec import VehicleSpec
 
-#: (parameter, scale to SI) per limit and autopilot.
-PARAMS: dict[str, dict[str, tuple[str, float]]] = {
-    "px4": {"horizontal_m_s": ("MPC_XY_VEL_MAX", 1.0), "climb_m_s": ("MPC_Z_VEL_MAX_UP", 1.0),
-            "descent_m_s": ("MPC_Z_VEL_MAX_DN", 1.0), "accel_m_s2": ("MPC_ACC_HOR", 1.0),
-            "jerk_m_s3": ("MPC_JERK_AUTO", 1.0)},
-    "ardupilot": {"horizontal_m_s": ("WPNAV_SPEED", 0.01), "climb_m_s": ("WPNAV_SPEED_UP", 0.01),
-                  "descent_m_s": ("WPNAV_SPEED_DN", 0.01), "accel_m_s2": ("WPNAV_ACCEL", 0.01),
-                  "jerk_m_s3": ("PSC_JERK_XY", 1.0)},
+#: (parameter, scale to SI) candidates per limit and autopilot, first found wins.
+PARAMS: dict[str, dict[str, tuple[tuple[str, float], ...]]] = {
+    "px4": {"horizontal_m_s": (("MPC_XY_VEL_MAX", 1.0),), "climb_m_s": (("MPC_Z_VEL_MAX_UP", 1.0),),
+            "descent_m_s": (("MPC_Z_VEL_MAX_DN", 1.0),), "accel_m_s2": (("MPC_ACC_HOR", 1.0),),
+            "accel_up_m_s2": (("MPC_ACC_UP_MAX", 1.0),), "accel_down_m_s2": (("MPC_ACC_DOWN_MAX", 1.0),),
+            "jerk_m_s3": (("MPC_JERK_AUTO", 1.0),)},
+    "ardupilot": {"horizontal_m_s": (("WP_SPD", 1.0), ("WPNAV_SPEED", 0.01)),
+                  "climb_m_s": (("WP_SPD_UP", 1.0), ("WPNAV_SPEED_UP", 0.01)),
+                  "descent_m_s": (("WP_SPD_DN", 1.0), ("WPNAV_SPEED_DN", 0.01)),
+                  "accel_m_s2": (("WP_ACC", 1.0), ("WPNAV_ACCEL", 0.01)),
+                  "accel_up_m_s2": (("WP_ACC_Z", 1.0), ("WPNAV_ACCEL_Z", 0.01)),
+                  "accel_down_m_s2": (("WP_ACC_Z", 1.0), ("WPNAV_ACCEL_Z", 0.01)),
+                  "jerk_m_s3": (("PSC_JERK_NE", 1.0), ("PSC_JERK_XY", 1.0))},
 }
 
 
@@ -48,6 +58,8 @@ class VehicleLimits:
     climb_m_s: float | None = None
     descent_m_s: float | None = None
     accel_m_s2: float | None = None
+    accel_up_m_s2: float | None = None
+    accel_down_m_s2: float | None = None
     jerk_m_s3: float | None = None
     source: str = ""
 
@@ -57,6 +69,12 @@ class VehicleLimits:
         known = [v for v in (self.horizontal_m_s, self.climb_m_s, self.descent_m_s) if v is not None]
         return min(known) if known else None
 
+    @property
+    def any_accel_m_s2(self) -> float | None:
+        """The acceleration allowed in every direction: the smallest known."""
+        known = [v for v in (self.accel_m_s2, self.accel_up_m_s2, self.accel_down_m_s2) if v is not None]
+        return min(known) if known else None
+
     def describe(self) -> str:
         parts = [f"{name} {value:g}" for name, value in (
             ("horizontal", self.horizontal_m_s), ("climb", self.climb_m_s), ("descent", self.descent_m_s))
@@ -64,6 +82,8 @@ class VehicleLimits:
         text = ", ".join(parts) + " m/s" if parts else "no speed limits"
         if self.accel_m_s2 is not None:
             text += f", acceleration {self.accel_m_s2:g} m/s^2"
+        if self.accel_up_m_s2 is not None or self.accel_down_m_s2 is not None:
+            text += f" (vertical up {self.accel_up_m_s2}, down {self.accel_down_m_s2})"
         if self.jerk_m_s3 is not None:
             text += f", jerk {self.jerk_m_s3:g} m/s^3"
         return text + (f" ({self.source})" if self.source else "")
@@ -74,20 +94,24 @@ def read_limits(autopilot: str, read: Callable[[list[str]], Mapping[str, float]]
     table = PARAMS.get(autopilot)
     if table is None:
         return VehicleLimits()
-    values = read([name for name, _ in table.values()])
+    values = read([name for candidates in table.values() for name, _ in candidates])
     limits: dict[str, float] = {}
-    for key, (name, scale) in table.items():
-        value = values.get(name)
-        if value is not None and math.isfinite(value) and value > 0:
-            limits[key] = float(value) * scale
-    got = [name for name, _ in table.values() if name in values]
-    return VehicleLimits(**limits, source=", ".join(got))
+    used: dict[str, None] = {}
+    for key, candidates in table.items():
+        for name, scale in candidates:
+            value = values.get(name)
+            if value is not None and math.isfinite(value) and value > 0:
+                limits[key] = float(value) * scale
+                used[name] = None
+                break
+    return VehicleLimits(**limits, source=", ".join(used))
 
 
 def flight_vehicle(vehicle: VehicleSpec, limits: VehicleLimits) -> VehicleSpec:
     """The mission's vehicle limits lowered to what the vehicle allows (cruise never above the cap)."""
     speed = limits.speed_m_s
     cap = min(vehicle.max_speed_m_s, speed) if speed is not None else vehicle.max_speed_m_s
-    accel = vehicle.max_accel_m_s2 if limits.accel_m_s2 is None else min(vehicle.max_accel_m_s2, limits.accel_m_s2)
+    known = limits.any_accel_m_s2
+    accel = vehicle.max_accel_m_s2 if known is None else min(vehicle.max_accel_m_s2, known)
     return vehicle.model_copy(update={"max_speed_m_s": cap, "cruise_speed_m_s": min(vehicle.cruise_speed_m_s, cap),
                                       "max_accel_m_s2": accel})
