@@ -27,7 +27,7 @@ def test_mode_numbers_match_the_mavlink_reference():
     assert modes.flight_mode("px4", "AUTO.LOITER").custom_mode == 50593792
     assert modes.flight_mode("px4", "auto.mission").set_mode_params(armed=True) == (129.0, 4.0, 4.0)
     assert modes.mode_for_role("ardupilot", "offboard").custom_mode == 4
-    assert [modes.mode_for_role("ardupilot", r).param2 for r in ("hold", "brake", "mission", "rtl")] == [5, 17, 3, 6]
+    assert [modes.mode_for_role("ardupilot", r).param2 for r in ("hold", "brake", "mission", "rtl")] == [17, 17, 3, 6]
     assert modes.mode_from_heartbeat("px4", 50593792) == "AUTO.LOITER"
     assert modes.mode_from_heartbeat("ardupilot", 17) == "BRAKE"
     assert modes.mode_from_command("px4", 6, 0).name == "OFFBOARD"

@@ -94,16 +94,21 @@ def read_limits(autopilot: str, read: Callable[[list[str]], Mapping[str, float]]
     table = PARAMS.get(autopilot)
     if table is None:
         return VehicleLimits()
-    values = read([name for candidates in table.values() for name, _ in candidates])
     limits: dict[str, float] = {}
     used: dict[str, None] = {}
-    for key, candidates in table.items():
-        for name, scale in candidates:
+    # Round k asks for the k-th candidate of every limit still unknown: a vehicle answers its own names at
+    # once, while a name it lacks costs a timeout, so alternatives are asked for only when needed.
+    for rank in range(max(len(candidates) for candidates in table.values())):
+        wanted = {key: candidates[rank] for key, candidates in table.items()
+                  if key not in limits and rank < len(candidates)}
+        if not wanted:
+            break
+        values = read(sorted({name for name, _ in wanted.values()}))
+        for key, (name, scale) in wanted.items():
             value = values.get(name)
             if value is not None and math.isfinite(value) and value > 0:
                 limits[key] = float(value) * scale
                 used[name] = None
-                break
     return VehicleLimits(**limits, source=", ".join(used))
 
 

@@ -31,7 +31,9 @@ ARDUPILOT_COPTER = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED
 _ROLES = {
     "px4": {"offboard": "OFFBOARD", "hold": "AUTO.LOITER", "brake": "AUTO.LOITER", "mission": "AUTO.MISSION",
             "takeoff": "AUTO.TAKEOFF", "rtl": "AUTO.RTL", "land": "AUTO.LAND"},
-    "ardupilot": {"offboard": "GUIDED", "hold": "LOITER", "brake": "BRAKE", "mission": "AUTO",
+    # ArduPilot's LOITER follows the pilot's throttle: with no RC (or the stick low) it descends and lands,
+    # as seen on SITL at the end of a flight, into whatever is below. BRAKE holds position without a pilot.
+    "ardupilot": {"offboard": "GUIDED", "hold": "BRAKE", "brake": "BRAKE", "mission": "AUTO",
                   "takeoff": "GUIDED", "rtl": "RTL", "land": "LAND"},
 }
 

@@ -1,0 +1,157 @@
+"""Flights on a real SITL autopilot, watched by an independent witness (for the sitl tests and the benchmark).
+
+:func:`fly` runs ``uavgso fly`` as a user would (a subprocess, ``--json``) while a
+:class:`~uavgso.link.recorder.TrackRecorder` records GLOBAL_POSITION_INT on the autopilot's other link;
+:func:`witness_check` measures that track against the planned path and the inflated obstacles;
+:func:`return_home` brings the vehicle back to the ground at home for the next flight (RTL).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavgso.geometry import World
+from uavgso.link.connection import Connection
+from uavgso.link.recorder import RecordedTrack, TrackRecorder
+from uavgso.offboard.corridor import polyline_distance
+from uavgso.offboard.pymavlink_backend import PymavlinkBackend
+from uavgso.pipeline import run_pipeline
+from uavgso.spec import MissionSpec, load_mission
+
+ROOT = Path(__file__).resolve().parents[2]
+FLIGHT_MISSIONS = ROOT / "missions" / "flight"
+#: Parameters that keep a test RTL short (return low and land at once); set before the first flight.
+RTL_PARAMS = {"px4": {"RTL_RETURN_ALT": 7.0, "RTL_DESCEND_ALT": 7.0},
+              "ardupilot": {"RTL_ALT_M": 7.0, "RTL_LOIT_TIME": 0.0}}
+
+
+@dataclass
+class Flight:
+    """One ``uavgso fly`` run: exit code, its JSON report (None if it printed none), stderr, the witness track."""
+
+    code: int
+    report: dict[str, Any] | None
+    stderr: str
+    track: RecordedTrack
+    wall_s: float
+
+
+def fly(connection: str, witness: str, mission: Path, *args: str, timeout_s: float = 300.0) -> Flight:
+    """``uavgso fly MISSION --connection CONNECTION --arm --json ARGS`` with a witness on ``witness``."""
+    spec = load_mission(mission)
+    recorder = TrackRecorder(Connection(witness, source_system=251, heartbeat_timeout_s=30.0), spec.home).start()
+    started = time.monotonic()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "uavgso", "fly", str(mission), "--connection", connection,
+                               "--arm", "--json", *args], capture_output=True, text=True, timeout=timeout_s, cwd=ROOT)
+    finally:
+        track = recorder.stop()
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
+    report = json.loads(lines[-1]) if lines else None
+    return Flight(proc.returncode, report, proc.stderr, track.between(started, time.monotonic()),
+                  time.monotonic() - started)
+
+
+@dataclass(frozen=True)
+class WitnessCheck:
+    """The witness track against the plan: points inside obstacles inflated by the safety margin, and the
+    distance from the planned path (from the start of the trajectory on, where the plan is the same
+    whatever lead-in the vehicle needed)."""
+
+    points: int
+    inside: int
+    max_deviation_m: float
+    rms_deviation_m: float
+    min_clearance_m: float
+
+
+def planned_path(spec: MissionSpec) -> np.ndarray:
+    """The planned trajectory densely sampled (the plan is deterministic: the same as ``fly`` flies)."""
+    traj = run_pipeline(spec).trajectory
+    return traj.evaluate(np.linspace(0.0, traj.duration_s, max(200, int(traj.duration_s * 50))))
+
+
+def witness_check(spec: MissionSpec, track: RecordedTrack, path: np.ndarray) -> WitnessCheck:
+    world = World.from_spec(spec, margin=spec.safety_margin_m)
+    enu = track.enu
+    near_start = np.flatnonzero(np.linalg.norm(enu - path[0], axis=1) < spec.corridor_m)
+    near_goal = np.flatnonzero(np.linalg.norm(enu - path[-1], axis=1) < spec.vehicle.acceptance_radius_m)
+    if not len(near_start) or not len(near_goal):
+        return WitnessCheck(len(enu), int(world.inside_inflated(enu).sum()), np.inf, np.inf, -np.inf)
+    flown = enu[near_start[0]:near_goal[-1] + 1]
+    deviation = polyline_distance(flown, path)
+    return WitnessCheck(len(enu), int(world.inside_inflated(enu).sum()), float(deviation.max()),
+                        float(np.sqrt(np.mean(deviation**2))), float(world.clearance(enu).min()))
+
+
+def set_params(connection: str, values: dict[str, float], timeout_s: float = 10.0) -> None:
+    """PARAM_SET each value and wait for the vehicle to echo it."""
+    with Connection(connection, source_system=252, heartbeat_timeout_s=30.0) as conn:
+        with conn.subscribe("PARAM_VALUE") as sub:
+            pending = dict(values)
+            deadline = time.monotonic() + timeout_s
+            next_send = 0.0
+            while pending and time.monotonic() < deadline:
+                if time.monotonic() >= next_send:
+                    for name, value in pending.items():
+                        conn.send("param_set", target_system=conn.target_system, target_component=conn.target_component,
+                                  param_id=name.encode(), param_value=float(value), param_type=9)
+                    next_send = time.monotonic() + 1.0
+                msg = sub.get(0.2)
+                if msg is not None:
+                    name = msg.param_id.decode() if isinstance(msg.param_id, bytes) else str(msg.param_id)
+                    name = name.rstrip("\x00")
+                    if name in pending and abs(float(msg.param_value) - pending[name]) < 1e-3:
+                        del pending[name]
+            if pending:
+                raise RuntimeError(f"the vehicle did not take the parameters {sorted(pending)}")
+
+
+def return_home(connection: str, timeout_s: float = 120.0) -> None:
+    """RTL and wait until the vehicle has landed and disarmed (it then stands at home for the next flight)."""
+    backend = PymavlinkBackend(Connection(connection, source_system=253, heartbeat_timeout_s=30.0))
+    backend.open()
+    try:
+        if not backend.status().armed:
+            return
+        if not backend.set_mode("rtl").wait(10.0):
+            raise RuntimeError("the vehicle refused RTL")
+        deadline = time.monotonic() + timeout_s
+        while backend.status().armed:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the vehicle did not land and disarm within {timeout_s:g} s of RTL")
+            time.sleep(0.2)
+        time.sleep(1.0)  # PX4 restores its last mode after landing; let it settle before the next arm
+    finally:
+        backend.close()
+
+
+def wait_until_armable(connection: str, timeout_s: float = 120.0) -> None:
+    """Arm and disarm again once the vehicle allows it (ArduPilot refuses for ~40 s after a fresh start:
+    "PreArm: Need Position Estimate")."""
+    backend = PymavlinkBackend(Connection(connection, source_system=253, heartbeat_timeout_s=30.0))
+    backend.open()
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            prepare = backend.prepare_to_arm(backend.status().mode)
+            if prepare is not None:
+                prepare.wait(5.0)
+            if backend.arm().wait(5.0):
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the vehicle still refuses to arm after {timeout_s:g} s")
+            time.sleep(3.0)
+        backend.command("disarm", 400, 0.0).wait(5.0)
+        while backend.status().armed and time.monotonic() < deadline:
+            time.sleep(0.2)
+    finally:
+        backend.close()
