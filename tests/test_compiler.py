@@ -13,7 +13,7 @@ from uavgso.errors import UsageError
 from uavgso.geo import enu_to_geodetic, geodetic_to_enu
 from uavgso.mission.compiler import compile_fence, compile_mission, compile_plan
 from uavgso.mission.items import MavCmd, MavFrame, MissionItem, MissionType
-from uavgso.mission.profiles import profile_for, profile_for_autopilot_id
+from uavgso.mission.profiles import ARDUPILOT, ardupilot_alt_cm, profile_for, profile_for_autopilot_id
 from uavgso.spec import MissionSpec, parse_mission
 
 BASE: dict[str, Any] = {
@@ -40,9 +40,12 @@ def make_spec(**mission: Any) -> MissionSpec:
     return parse_mission({**BASE, "mission": mission})
 
 
+RELATIVE_FRAME = {"px4": MavFrame.GLOBAL_RELATIVE_ALT_INT, "ardupilot": MavFrame.GLOBAL_RELATIVE_ALT}
+
+
 def positional(items: tuple[MissionItem, ...], command: int) -> list[MissionItem]:
     """The flown items with this command (ArduPilot's seq-0 home item, frame GLOBAL, left out)."""
-    return [it for it in items if it.command == command and it.frame == MavFrame.GLOBAL_RELATIVE_ALT_INT]
+    return [it for it in items if it.command == command and it.frame in RELATIVE_FRAME.values()]
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
@@ -52,7 +55,7 @@ def test_every_waypoint_converts_back_within_a_centimetre(autopilot: str) -> Non
     wps = positional(plan.mission, MavCmd.NAV_WAYPOINT)
     assert len(wps) == len(WAYPOINTS)
     for item, expected in zip(wps, WAYPOINTS):
-        assert item.frame == MavFrame.GLOBAL_RELATIVE_ALT_INT
+        assert item.frame == RELATIVE_FRAME[autopilot]
         assert isinstance(item.x, int) and isinstance(item.y, int)
         back = geodetic_to_enu(item.x / 1e7, item.y / 1e7, item.z, spec.home)[0]
         assert np.linalg.norm(back - expected) < 0.01, (back, expected)
@@ -102,8 +105,28 @@ def test_ardupilot_has_home_item_at_seq0_and_px4_does_not() -> None:
     assert (home.x, home.y, home.z) == (473977420, 85455940, 488.0)
     assert home.current == 0
     assert len(apm) == len(px4) + 1
-    # Apart from seq and the home item the lists are the same; the profile strips it back off.
-    assert profile_for("ardupilot").without_home_item(apm) == px4
+    # Apart from seq and the home item, the list is PX4's in ArduPilot's native form; the profile strips
+    # the home item back off.
+    assert profile_for("ardupilot").without_home_item(apm) == tuple(ARDUPILOT.native(item) for item in px4)
+
+
+def test_ardupilot_items_are_in_the_form_ardupilot_stores() -> None:
+    """Frame 3 (not 6), yaw 0 (not NaN), altitudes that ArduPilot stores as the nearest centimetre; the
+    acceptance radius stays in param2, and the parameter ArduCopter uses instead is named."""
+    spec = make_spec()
+    plan = compile_mission(WAYPOINTS, spec, autopilot="ardupilot")
+    flown = plan.mission[1:]
+    assert {it.frame for it in flown} == {MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.MISSION}
+    assert not any(math.isnan(v) for it in flown for v in (it.param1, it.param2, it.param3, it.param4))
+    for it in positional(flown, MavCmd.NAV_WAYPOINT):
+        assert ardupilot_alt_cm(it.z) == round(it.z * 100)
+        assert it.param2 == 1.5
+    px4 = compile_mission(WAYPOINTS, spec, autopilot="px4")
+    exact = [it.z for it in positional(px4.mission, MavCmd.NAV_WAYPOINT)]
+    stored = [ardupilot_alt_cm(it.z) / 100 for it in positional(flown, MavCmd.NAV_WAYPOINT)]
+    assert stored == pytest.approx(exact, abs=0.005)  # rounded to the nearest centimetre, not truncated
+    assert plan.metadata["acceptance_radius_param"] == "WPNAV_RADIUS"
+    assert "acceptance_radius_param" not in px4.metadata
 
 
 def test_end_rtl() -> None:

@@ -23,6 +23,10 @@ from uavgso.link.verify import diff_items
 from uavgso.link.vehicle_state import DEFAULT_HOME
 from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType
 from uavgso.mission.planfile import read_plan, write_plan
+from uavgso.mission.profiles import ARDUPILOT, profile_for
+from uavgso.mission.source import load_mission_plan
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
@@ -51,8 +55,27 @@ def test_upload_verifies_and_prints_one_result_line(capsys, plan_file, flavour):
     assert code == 0, err
     assert out.count("\n") == 1 and "(verified)" in out and f"to {flavour} system 1" in out
     expected = read_plan(plan_file, autopilot=flavour)
-    assert diff_items(expected.mission, stored[MissionType.MISSION], skip_home=flavour == "ardupilot") == []
+    assert diff_items(expected.mission, stored[MissionType.MISSION], skip_home=flavour == "ardupilot",
+                      profile=profile_for(flavour)) == []
     assert len(stored[MissionType.FENCE]) == len(expected.fence) == 4
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_upload_of_map1_verifies_and_the_vehicle_holds_it_as_compiled(capsys, flavour):
+    """The reported bug: ``upload missions/map1.yaml --autopilot ardupilot`` failed its own verification
+    (exit 5) on real ArduPilot. The fake stores items as ArduPilot does, so this would have caught it."""
+    mission = str(ROOT / "missions" / "map1.yaml")
+    with FakeAutopilot(flavour) as vehicle:
+        code, out, err = run(capsys, "upload", mission, "--connection", vehicle.gcs_address, "--autopilot", flavour)
+        stored = vehicle.state.lists[MissionType.MISSION]
+    assert code == 0, err
+    assert "(verified)" in out and "4 fence items" in out
+    compiled = load_mission_plan(mission, autopilot=flavour).mission
+    assert diff_items(compiled, stored, skip_home=flavour == "ardupilot", profile=profile_for(flavour)) == []
+    # Compared as sent, only what ArduPilot ignores differs: the acceptance radius, and frame 2 of the
+    # items without a location (it returns 0); frames, yaw and centimetre altitudes are kept as compiled.
+    raw = {(d.field, int(compiled[d.seq].command)) for d in diff_items(compiled, stored, skip_home=True)}
+    assert raw <= ({("param2", 16), ("frame", 178), ("frame", 20)} if flavour == "ardupilot" else set())
 
 
 def test_upload_no_verify(capsys, plan_file):
@@ -71,7 +94,7 @@ def test_download_writes_a_plan_that_reads_back_equal(capsys, plan_file, tmp_pat
     assert str(out_file) in out
     sent, back = read_plan(plan_file, autopilot="ardupilot"), read_plan(out_file)
     assert back.autopilot == "ardupilot" and back.home == DEFAULT_HOME
-    assert diff_items(sent.mission, back.mission, skip_home=True) == []
+    assert diff_items(sent.mission, back.mission, skip_home=True, profile=ARDUPILOT) == []
     assert len(back.fence) == len(sent.fence)
 
 

@@ -33,6 +33,7 @@ from uavgso.link.testing import free_udp_port, sample_fence, sample_mission  # n
 from uavgso.link.transfer import download, upload_plan  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MissionItem, MissionPlan, MissionType  # noqa: E402
+from uavgso.mission.profiles import profile_for  # noqa: E402
 
 _sdk_log = logging.getLogger("mavsdk")
 
@@ -114,6 +115,8 @@ def test_mavsdk_generic_heartbeat_needs_an_explicit_profile(mavsdk_vehicle):
 def test_mavsdk_mission_raw_client_against_our_fake(flavour, autopilot_type):
     mission = sample_mission(6, flavour)
     fence = sample_fence()
+    profile = profile_for(flavour)
+    stored_fence = tuple(profile.stored(item) for item in fence)
     with FakeAutopilot(flavour) as vehicle:
         with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as sdk:
             assert sdk.add_any_connection(f"udpout://127.0.0.1:{vehicle.port}") == ConnectionResult.SUCCESS
@@ -127,15 +130,19 @@ def test_mavsdk_mission_raw_client_against_our_fake(flavour, autopilot_type):
             mission_raw.upload_mission([to_sdk(item) for item in mission])
             mission_raw.upload_geofence([to_sdk(item) for item in fence])
             stored = vehicle.state.lists
-            assert diff_items(mission, stored[MissionType.MISSION], skip_home=flavour == "ardupilot") == []
-            assert stored[MissionType.FENCE] == fence
+            assert diff_items(mission, stored[MissionType.MISSION], skip_home=flavour == "ardupilot",
+                              profile=profile) == []
+            assert stored[MissionType.FENCE] == stored_fence
 
             back = [from_sdk(item) for item in mission_raw.download_mission()]
-            assert diff_items(mission, back, skip_home=flavour == "ardupilot") == []
+            assert diff_items(mission, back, skip_home=flavour == "ardupilot", profile=profile) == []
+            yaw = back[1 if flavour == "px4" else 2].param4
             if flavour == "ardupilot":
                 assert back[0].frame == 0 and back[0].z == pytest.approx(vehicle.state.home.alt_m)
-            assert math.isnan(back[1 if flavour == "px4" else 2].param4)
-            assert [from_sdk(item) for item in mission_raw.download_geofence()] == list(fence)
+                assert yaw == 0.0  # ArduPilot stores a NaN yaw as 0
+            else:
+                assert math.isnan(yaw)
+            assert [from_sdk(item) for item in mission_raw.download_geofence()] == list(stored_fence)
             mission_raw.clear_mission()
             # MAVSDK clears PX4 with MISSION_CLEAR_ALL, but ArduPilot by uploading one placeholder item at
             # seq 0, which ArduPilot (and the fake) replace with home.

@@ -17,6 +17,7 @@ import threading  # noqa: E402
 import time  # noqa: E402
 from dataclasses import replace  # noqa: E402
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from uavgso.errors import ConnectionTimeout, TransferError, UsageError, VerificationError  # noqa: E402
@@ -31,6 +32,7 @@ from uavgso.link.transfer import (MissionAckError, RetryPolicy, clear, download,
                                   upload_plan)
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType  # noqa: E402
+from uavgso.mission.profiles import profile_for  # noqa: E402
 
 FAST = RetryPolicy(request_timeout_s=0.3, item_timeout_s=0.05, max_retries=2)
 
@@ -59,6 +61,11 @@ def plan_for(flavour: str, n: int = 6, *, fence: bool = True, rally: bool = Fals
 
 def flown(items, flavour):
     return items[1:] if flavour == "ardupilot" else items
+
+
+def stored_form(items, flavour):
+    """The items as the autopilot stores them (what the fake holds and a download returns)."""
+    return tuple(profile_for(flavour).stored(item) for item in items)
 
 
 # ------------------------------------------------------------------------------------------- connection
@@ -159,16 +166,17 @@ def test_upload_plan_round_trip_with_fence_and_rally(fake, conn, flavour):
     assert [r.mission_type for r in report.uploads] == [MissionType.MISSION, MissionType.FENCE, MissionType.RALLY]
     assert report.count(MissionType.MISSION) == len(plan.mission)
     stored = fake.state.lists
-    assert diff_items(flown(plan.mission, flavour), flown(stored[MissionType.MISSION], flavour)) == []
-    assert stored[MissionType.FENCE] == plan.fence
-    assert stored[MissionType.RALLY] == plan.rally
+    profile = profile_for(flavour)
+    assert diff_items(flown(plan.mission, flavour), flown(stored[MissionType.MISSION], flavour), profile=profile) == []
+    assert stored[MissionType.FENCE] == stored_form(plan.fence, flavour)
+    assert stored[MissionType.RALLY] == stored_form(plan.rally, flavour)
     mission_progress = [p for p in progress if p[0] == MissionType.MISSION]
     assert mission_progress[-1][1:] == (len(plan.mission), len(plan.mission))
     dones = [p[1] for p in mission_progress[:len(plan.mission)]]
     assert dones == sorted(dones)
 
     back = download(conn, MissionType.MISSION)
-    assert diff_items(plan.mission, back, skip_home=flavour == "ardupilot") == []
+    assert diff_items(plan.mission, back, skip_home=flavour == "ardupilot", profile=profile) == []
     assert back[0].current == (0 if flavour == "ardupilot" else 1)
     if flavour == "ardupilot":
         home = fake.state.home
@@ -177,13 +185,17 @@ def test_upload_plan_round_trip_with_fence_and_rally(fake, conn, flavour):
         assert back[0].z == pytest.approx(home.alt_m)
         assert back[1].current == 1
     assert all(item.mission_type == MissionType.MISSION for item in back)
-    assert download(conn, MissionType.FENCE) == plan.fence
+    assert download(conn, MissionType.FENCE) == stored_form(plan.fence, flavour)
 
 
-def test_nan_params_survive_the_round_trip(conn, flavour):
+def test_nan_yaw_survives_on_px4_and_reads_back_0_on_ardupilot(conn, flavour):
     upload_plan(conn, plan_for(flavour, 5, fence=False))
-    waypoints = [item for item in download(conn) if item.command == 16 and item.frame == 6]
-    assert waypoints and all(math.isnan(item.param4) for item in waypoints)
+    waypoints = [item for item in download(conn) if item.command == 16 and item.frame in (3, 6)]
+    assert len(waypoints) == 2  # (ArduPilot's seq-0 home is in frame 0)
+    if flavour == "px4":
+        assert all(math.isnan(item.param4) for item in waypoints)
+    else:
+        assert all(item.param4 == 0.0 and item.frame == 3 for item in waypoints)
 
 
 def test_tcp_link(flavour):
@@ -199,7 +211,7 @@ def test_upload_replaces_and_empty_upload_clears(conn, fake, flavour):
     assert fake.state.lists[MissionType.FENCE] == ()
     upload(conn, (), MissionType.MISSION)
     assert fake.state.lists[MissionType.MISSION] == ()
-    assert len(download(conn)) == (1 if flavour == "ardupilot" else 0)  # ArduPilot always holds home
+    assert download(conn) == ()  # ArduPilot too: an empty list reads back without its home item
 
 
 def test_clear_and_set_current(conn, fake, flavour):
@@ -349,8 +361,6 @@ def test_twenty_percent_loss_each_way_still_verifies(flavour):
 
 
 def test_numpy_generator_drives_the_faults_too():
-    import numpy as np
-
     faults = FaultConfig(drop_in=0.2, drop_out=0.2, duplicate=0.2, jitter_s=0.02)
     with FakeAutopilot("px4", faults=faults, rng=np.random.default_rng(5)) as vehicle:
         with Connection(vehicle.gcs_address, heartbeat_timeout_s=10) as link:
@@ -470,3 +480,21 @@ def test_item_retry_policy_is_validated():
     with pytest.raises(UsageError):
         RetryPolicy(request_timeout_s=0)
     assert RetryPolicy().give_up_after_s == pytest.approx(9.0)
+
+
+# ------------------------------------------------------------------------------------------- as ArduPilot stores
+
+def test_fake_ardupilot_stores_items_as_ardupilot_does_and_verification_knows_it():
+    """The items of the original bug report (frame 6, NaN yaw, z 10.37 m...) are stored the ArduPilot way
+    (frame 3, yaw 0, whole centimetres, no acceptance radius); compared as sent they differ, with the
+    report's message; compared in ArduPilot's stored form they verify."""
+    plan = plan_for("ardupilot", 6, fence=True)
+    with FakeAutopilot("ardupilot") as vehicle, Connection(vehicle.gcs_address) as link:
+        assert upload_plan(link, plan).verified
+        back = download(link)
+    wp = back[2]
+    assert (wp.frame, wp.command, wp.param2, wp.param4) == (3, 16, 0.0, 0.0)
+    assert wp.z == float(np.float32(1037) / np.float32(100))  # 10.37 m, kept as 1037 cm
+    assert str(diff_items(plan.mission, back, skip_home=True)[0]) == "item 1 frame: sent 6, read back 3"
+    assert diff_items(plan.mission, back, skip_home=True, profile=profile_for("ardupilot")) == []
+    assert vehicle.state.lists[MissionType.FENCE][0].frame == 0

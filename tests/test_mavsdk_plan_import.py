@@ -38,6 +38,7 @@ from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from uavgso.mission.compiler import compile_plan  # noqa: E402
 from uavgso.mission.items import MavFrame, MissionItem, MissionPlan  # noqa: E402
 from uavgso.mission.planfile import write_plan  # noqa: E402
+from uavgso.mission.profiles import profile_for  # noqa: E402
 from uavgso.spec import parse_mission  # noqa: E402
 
 SPEC: dict[str, Any] = {
@@ -147,8 +148,7 @@ def test_generic_autopilot_gets_no_home_item_even_for_ardupilot_file(generic_aut
     plan = make_plan("ardupilot", "rtl")
     data = generic_autopilot.import_qgroundcontrol_mission(str(write_plan(plan, tmp_path / "apm.plan")))
     # MAVSDK decides by the connected system's autopilot_type(), not by the file's firmwareType.
-    px4_like = make_plan("px4", "rtl")
-    assert_mavsdk_items_match(data.mission_items, px4_like.mission)
+    assert_mavsdk_items_match(data.mission_items, profile_for("ardupilot").without_home_item(plan.mission))
 
 
 @pytest.mark.parametrize("end", ["rtl", "loiter"])

@@ -231,7 +231,7 @@ def test_wpl_read_by_pymavlink_matches(tmp_path: Path, autopilot: str) -> None:
     assert round(home.x * 1e7) == 473977420 and round(home.y * 1e7) == 85455940 and home.z == 488.0
     flown = plan.mission[1:] if autopilot == "ardupilot" else plan.mission
     assert len(wps) == len(flown) + 1
-    file_frames = {MavFrame.GLOBAL_RELATIVE_ALT_INT: 3, MavFrame.MISSION: 2}
+    file_frames = {MavFrame.GLOBAL_RELATIVE_ALT_INT: 3, MavFrame.GLOBAL_RELATIVE_ALT: 3, MavFrame.MISSION: 2}
     for msg, item in zip(wps[1:], flown):
         assert msg.seq == item.seq + (0 if autopilot == "ardupilot" else 1)
         assert (msg.command, msg.frame, msg.current, msg.autocontinue) == (

@@ -5,10 +5,11 @@ ArduPilot flavour with legacy MISSION_REQUEST, as real ArduPilot does), answers 
 for by asking again (PX4) or with MISSION_ACK(INVALID_SEQUENCE) that does not end the transfer
 (ArduPilot), re-requests an item every
 ``item_timeout_s`` and gives up after ``give_up_s`` without progress with the STATUSTEXT "Operation
-timeout" and no ACK (PX4's behaviour), stores a list only once its last item arrived, and answers a
-repeated last item after completion with the ACK again. Downloads are served statelessly: any
-request for an existing seq gets that item as MISSION_ITEM_INT, a request beyond the list gets
-MISSION_ACK(INVALID_SEQUENCE). It also handles MISSION_CLEAR_ALL and MISSION_SET_CURRENT.
+timeout" and no ACK (PX4's behaviour), stores a list only once its last item arrived, each item in the
+form the real autopilot stores it (``AutopilotProfile.stored``: ArduPilot's plain frames, centimetre
+altitudes, dropped params...), and answers a repeated last item after completion with the ACK again.
+Downloads are served statelessly: any request for an existing seq gets that item as MISSION_ITEM_INT,
+a request beyond the list gets MISSION_ACK(INVALID_SEQUENCE). It also handles MISSION_CLEAR_ALL and MISSION_SET_CURRENT.
 
 Replies go through ``send(name, **fields)``; the fake puts its fault injection behind that.
 """
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..mission.items import MavMissionResult, MissionItem, MissionType
+from ..mission.profiles import profile_for
 from . import constants as c
 from .faults import FaultConfig
 from .messages import item_from_message, item_int_fields, result_name, type_name
@@ -56,6 +58,7 @@ class MissionServer:
         self._clock = clock
         self.item_timeout_s = item_timeout_s
         self.give_up_s = give_up_s
+        self._store_form = profile_for(state.autopilot).stored
         self._upload: _Upload | None = None
         self._completed: tuple[tuple[int, int], int, int] | None = None  # partner, type, count
 
@@ -153,7 +156,7 @@ class MissionServer:
             else:
                 self._request(upload)  # PX4: not the one we asked for, ask again
             return
-        upload.items.append(replace(item_from_message(msg), mission_type=mission_type))
+        upload.items.append(self._store_form(replace(item_from_message(msg), mission_type=mission_type)))
         upload.last_progress_s = self._clock()
         if len(upload.items) < upload.count:
             self._request(upload)

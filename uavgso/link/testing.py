@@ -39,11 +39,11 @@ def sample_mission(n_items: int, autopilot: str = "px4", home: GeoPoint = DEFAUL
 
 
 def sample_fence(home: GeoPoint = DEFAULT_HOME) -> tuple[MissionItem, ...]:
-    """A 4-vertex inclusion polygon around home (fence items as QGC and MAVSDK make them)."""
+    """A 4-vertex inclusion polygon around home (fence items as QGC and MAVSDK make them: autocontinue 0)."""
     lat0, lon0 = round(home.lat_deg * 1e7), round(home.lon_deg * 1e7)
     corners = [(-1, -1), (-1, 1), (1, 1), (1, -1)]
     return tuple(MissionItem(seq=i, frame=MavFrame.GLOBAL_INT, command=MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                             param1=4.0, param4=0.0, x=lat0 + 5000 * a, y=lon0 + 7000 * b,
+                             param1=4.0, param4=0.0, x=lat0 + 5000 * a, y=lon0 + 7000 * b, autocontinue=0,
                              mission_type=MissionType.FENCE) for i, (a, b) in enumerate(corners))
 
 

@@ -410,8 +410,9 @@ def verify_list(conn: Connection, items: Sequence[MissionItem], mission_type: Mi
                 policy: RetryPolicy = RetryPolicy(), on_progress: ProgressFn | None = None) -> None:
     """Download one list and compare it with ``items``; VerificationError on any difference."""
     received = download(conn, mission_type, policy=policy, on_progress=on_progress)
-    skip_home = mission_type == MissionType.MISSION and profile_for(conn.autopilot).home_item_at_seq0
-    diffs = diff_items(items, received, skip_home=skip_home)
+    profile = profile_for(conn.autopilot)
+    skip_home = mission_type == MissionType.MISSION and profile.home_item_at_seq0
+    diffs = diff_items(items, received, skip_home=skip_home, profile=profile)
     if diffs:
         raise VerificationError(f"the {type_name(mission_type)} read back from the vehicle differs from the "
                                 f"upload: {summarize(diffs)}")

@@ -69,9 +69,9 @@ class VehicleState:
                            y=round(self.home.lon_deg * 1e7), z=float(self.home.alt_m), current=0, autocontinue=1)
 
     def readable_list(self, mission_type: int) -> tuple[MissionItem, ...]:
-        """A list as a download returns it (ArduPilot: seq 0 is the actual home, even when empty)."""
+        """A list as a download returns it (ArduPilot: seq 0 is the actual home; a cleared list is empty)."""
         items = self.lists.get(mission_type, ())
-        if mission_type == MissionType.MISSION and self.home_at_seq0:
+        if mission_type == MissionType.MISSION and self.home_at_seq0 and items:
             return (self.home_item(), *items[1:])
         return items
 

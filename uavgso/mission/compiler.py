@@ -2,13 +2,18 @@
 
 The mission flies: NAV_TAKEOFF above the start, DO_CHANGE_SPEED to the cruise speed, one NAV_WAYPOINT
 per planned waypoint (start and goal included), then the end the mission file asks for (RTL, LAND or
-a loiter at the goal). Positional items use MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (altitude above home,
-which is the planner's z) with lat/lon as degE7 integers; items without a position use MAV_FRAME_MISSION.
-The ArduPilot profile puts its home item at seq 0 in front of all of this.
+a loiter at the goal). Positional items have their altitude above home (the planner's z) and lat/lon as
+degE7 integers; items without a position use MAV_FRAME_MISSION. Every item is then put in the
+autopilot's native form (``AutopilotProfile.native``): for PX4 frame GLOBAL_RELATIVE_ALT_INT; for
+ArduPilot frame GLOBAL_RELATIVE_ALT, the altitude on its centimetre grid and yaw 0 for NaN, which is
+how ArduPilot stores them. The ArduPilot profile puts its home item at seq 0 in front. ArduCopter keeps
+no per-waypoint acceptance radius (it uses ``WPNAV_RADIUS``): param2 still carries the mission's
+radius, and ``metadata["acceptance_radius_param"]`` names the parameter to set instead.
 
-The geofence is the map's x/y rectangle as one inclusion polygon. Fence items carry no altitude: the
-ceiling (bounds z max) is recorded in ``MissionPlan.metadata["fence_alt_max_m"]`` and must be set as a
-parameter on the vehicle (PX4 ``GF_MAX_VER_DIST``, ArduPilot ``FENCE_ALT_MAX``).
+The geofence is the map's x/y rectangle as one inclusion polygon (frame GLOBAL_INT for PX4, GLOBAL for
+ArduPilot, as each stores it). Fence items carry no altitude: the ceiling (bounds z max) is recorded in
+``MissionPlan.metadata["fence_alt_max_m"]`` and must be set as a parameter on the vehicle (PX4
+``GF_MAX_VER_DIST``, ArduPilot ``FENCE_ALT_MAX``).
 """
 
 from __future__ import annotations
@@ -109,7 +114,7 @@ def compile_mission(waypoints_enu: ArrayLike, spec: MissionSpec, *, autopilot: s
     items[0] = replace(items[0], current=1)
 
     home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)
-    mission = profile.with_home_item(renumber(items), home)
+    mission = tuple(profile.native(item) for item in profile.with_home_item(renumber(items), home))
     if len(mission) > profile.max_mission_items:
         raise UsageError(f"mission has {len(mission)} items, more than {profile.name} accepts "
                          f"({profile.max_mission_items}); simplify the path")
@@ -120,14 +125,16 @@ def compile_mission(waypoints_enu: ArrayLike, spec: MissionSpec, *, autopilot: s
         "end": spec.mission.end,
         "waypoints": int(wps.shape[0]),
     }
+    if profile.acceptance_radius_param is not None:
+        metadata["acceptance_radius_param"] = profile.acceptance_radius_param
     return MissionPlan(mission=mission, home=home, autopilot=profile.name, metadata=metadata)
 
 
 def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: float = 0.0) -> tuple[MissionItem, ...]:
     """The map bounds' x/y rectangle, grown by ``margin_m``, as one 4-vertex inclusion polygon.
 
-    Items: cmd NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 = 4 (vertex count), frame GLOBAL_INT (no
-    altitude), mission_type FENCE, current=1 on the first vertex and autocontinue 0 (what MAVSDK's QGC
+    Items: cmd NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 = 4 (vertex count), frame GLOBAL_INT (PX4) or
+    GLOBAL (ArduPilot; no altitude either way), mission_type FENCE, current=1 on the first vertex and autocontinue 0 (what MAVSDK's QGC
     importer produces; MAVSDK refuses a list without exactly one current item). Vertices run
     counter-clockwise seen from above. A start or goal on the map edge lies on the fence line, so a
     small positive ``margin_m`` is advisable when flying.
@@ -139,11 +146,11 @@ def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: 
     x0, y0, x1, y1 = x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m
     corners = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
     lat, lon, _ = enu_to_geodetic(corners, spec.home)
-    fence = tuple(
+    fence = tuple(profile.native(
         MissionItem(seq=i, frame=MavFrame.GLOBAL_INT, command=MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
                     param1=float(len(corners)), param2=0.0, param3=0.0, param4=0.0,
                     x=round(la * 1e7), y=round(lo * 1e7), z=0.0,
-                    current=1 if i == 0 else 0, autocontinue=0, mission_type=MissionType.FENCE)
+                    current=1 if i == 0 else 0, autocontinue=0, mission_type=MissionType.FENCE))
         for i, (la, lo) in enumerate(zip(lat.tolist(), lon.tolist())))
     if len(fence) > profile.max_fence_items:
         raise UsageError(f"fence has {len(fence)} items, more than {profile.name} accepts ({profile.max_fence_items})")

@@ -8,10 +8,12 @@ home, and QGC and MAVSDK put it back at seq 0 for ArduPilot, as :func:`read_plan
 ``MissionPlan.metadata`` (JSON-safe values only) goes under an extra top-level ``"uavgso"`` key, which
 QGC and MAVSDK ignore.
 
-Reading maps the frames back to the INT ids the compiler uses (3/0/10 -> 6/5/11; 2 stays 2; 5/6/11
-are accepted as they are), ``null`` back to NaN (0 for lat/lon), renumbers seq from 0, puts current=1
-on the first flown item and rebuilds fence and rally items as the compiler makes them (fence frame
-GLOBAL_INT, rally frame GLOBAL_RELATIVE_ALT_INT). Anything malformed is a one-line MissionFileError.
+Reading maps the frames back to the INT ids (3/0/10 -> 6/5/11; 2 stays 2; 5/6/11 are accepted as
+they are), ``null`` back to NaN (0 for lat/lon), renumbers seq from 0, puts current=1 on the first
+flown item, rebuilds fence and rally items (fence frame GLOBAL_INT, rally frame
+GLOBAL_RELATIVE_ALT_INT) and then puts every item in the autopilot's native form, as the compiler does
+(``AutopilotProfile.native``: ArduPilot's plain frames, centimetre altitudes, yaw 0 for NaN). Anything
+malformed is a one-line MissionFileError.
 """
 
 from __future__ import annotations
@@ -366,13 +368,16 @@ def _parse(doc: Any, autopilot: str | None) -> MissionPlan:
     mission = _dict(_get(doc, "mission", "(top level)"), "mission")
     _version(mission, 2, "mission")
     name = _autopilot_name(mission, autopilot)
+    profile = profile_for(name)
     lat, lon, alt = _latlon(_get(mission, "plannedHomePosition", "mission"), "mission.plannedHomePosition", 3)
     home = GeoPoint(lat, lon, alt)
     raw_items = _list(mission.get("items", []), "mission.items")
     items = [_read_item(raw, f"mission.items[{i}]") for i, raw in enumerate(raw_items)]
-    mission_items = profile_for(name).with_home_item(_with_first_current(items), home)
+    mission_items = profile.with_home_item(_with_first_current(items), home)
     fence = _with_first_current(list(_read_fence(_get(doc, "geoFence", "(top level)"))))
     rally = _with_first_current(list(_read_rally(_get(doc, "rallyPoints", "(top level)"))))
+    mission_items, fence, rally = (tuple(profile.native(item) for item in items)
+                                   for items in (mission_items, fence, rally))
     meta = doc.get("uavgso", {})
     metadata = dict(meta) if isinstance(meta, dict) else {}
     return MissionPlan(mission=mission_items, fence=fence, rally=rally, home=home, autopilot=name, metadata=metadata)

@@ -73,7 +73,8 @@ def _parse_line(fields: list[str], where: str) -> MissionItem:
 
 
 def wpl_to_plan(text: str, *, autopilot: str = "ardupilot", source: str = "<waypoints>") -> MissionPlan:
-    """Parse WPL 110 text: line 0 becomes ``plan.home``; for PX4 it is dropped from the mission.
+    """Parse WPL 110 text: line 0 becomes ``plan.home``; for PX4 it is dropped from the mission. The
+    items are put in the autopilot's native form (``AutopilotProfile.native``), as the compiler makes them.
 
     ``current`` is normalised to 1 on the first flown item only (files differ on where they put it).
     """
@@ -99,7 +100,8 @@ def wpl_to_plan(text: str, *, autopilot: str = "ardupilot", source: str = "<wayp
     home_item, flown = items[0], items[1:]
     home = GeoPoint(home_item.x / 1e7, home_item.y / 1e7, home_item.z)
     flown = [replace(item, current=1 if i == 0 else 0) for i, item in enumerate(flown)]
-    return MissionPlan(mission=profile.with_home_item(flown, home), home=home, autopilot=profile.name)
+    mission = tuple(profile.native(item) for item in profile.with_home_item(flown, home))
+    return MissionPlan(mission=mission, home=home, autopilot=profile.name)
 
 
 def read_wpl(path: str | Path, *, autopilot: str = "ardupilot") -> MissionPlan:
