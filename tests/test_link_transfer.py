@@ -479,6 +479,8 @@ def test_stale_accepted_ack_does_not_end_an_upload_early(conn, fake):
 def test_item_retry_policy_is_validated():
     with pytest.raises(UsageError):
         RetryPolicy(request_timeout_s=0)
+    with pytest.raises(UsageError):
+        RetryPolicy(startup_wait_s=-1)
     assert RetryPolicy().give_up_after_s == pytest.approx(9.0)
 
 
@@ -498,3 +500,40 @@ def test_fake_ardupilot_stores_items_as_ardupilot_does_and_verification_knows_it
     assert str(diff_items(plan.mission, back, skip_home=True)[0]) == "item 1 frame: sent 6, read back 3"
     assert diff_items(plan.mission, back, skip_home=True, profile=profile_for("ardupilot")) == []
     assert vehicle.state.lists[MissionType.FENCE][0].frame == 0
+
+
+def test_ardupilot_no_space_right_after_boot_is_waited_out():
+    """ArduPilot answers "Only 0 items are supported" for about 2 s after boot: the upload waits it out."""
+    after_s = 0.8
+    with FakeAutopilot("ardupilot", faults=FaultConfig(max_items=0)) as vehicle, \
+            Connection(vehicle.gcs_address) as link:
+        threading.Timer(after_s, lambda: setattr(vehicle, "faults", FaultConfig())).start()
+        started = time.monotonic()
+        report = upload(link, sample_mission(5, "ardupilot"))
+        elapsed = time.monotonic() - started
+    assert report.count == 6
+    assert after_s <= elapsed < after_s + 1.5
+
+
+def test_ardupilot_no_space_that_persists_fails_within_the_bound_and_says_why():
+    policy = replace(FAST, startup_wait_s=1.0)
+    with FakeAutopilot("ardupilot", faults=FaultConfig(max_items=0)) as vehicle, \
+            Connection(vehicle.gcs_address) as link:
+        started = time.monotonic()
+        with pytest.raises(MissionAckError) as info:
+            upload(link, sample_mission(5, "ardupilot"), policy=policy)
+        elapsed = time.monotonic() - started
+    assert 1.0 - 0.6 <= elapsed <= 1.0 + 1.0
+    message = str(info.value)
+    assert info.value.exit_code == 4 and info.value.result == MavMissionResult.NO_SPACE and "\n" not in message
+    assert "Only 0 items are supported" in message and "still not ready after 1 s" in message
+
+
+@pytest.mark.parametrize("flavour, max_items", [("px4", 0), ("ardupilot", 3)])
+def test_other_no_space_is_not_retried(flavour, max_items):
+    with FakeAutopilot(flavour, faults=FaultConfig(max_items=max_items)) as vehicle, \
+            Connection(vehicle.gcs_address) as link:
+        started = time.monotonic()
+        with pytest.raises(MissionAckError, match="NO_SPACE"):
+            upload(link, sample_mission(6, flavour))
+        assert time.monotonic() - started < 0.5

@@ -18,14 +18,17 @@ drives:
 * clear and set-current: the command, once per retry.
 
 Any error MISSION_ACK aborts with a :class:`MissionAckError` naming the MAV_MISSION_RESULT and quoting
-the STATUSTEXTs the vehicle sent meanwhile. The exception is ArduPilot's INVALID_SEQUENCE during an
-upload, which it sends for a repeated item without ending the transfer. A transfer either completes
-(the vehicle's ACCEPTED for an upload) or raises: a partial upload is never reported as success.
+the STATUSTEXTs the vehicle sent meanwhile. The exceptions are ArduPilot's INVALID_SEQUENCE during an
+upload, which it sends for a repeated item without ending the transfer, and ArduPilot's NO_SPACE with
+"Only 0 items are supported", which it answers for about 2 s after boot, until its mission store is
+ready: that upload is started again every 0.5 s for up to ``startup_wait_s`` (15 s). A transfer either
+completes (the vehicle's ACCEPTED for an upload) or raises: a partial upload is never reported as success.
 """
 
 from __future__ import annotations
 
 import logging
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -44,6 +47,8 @@ log = logging.getLogger(__name__)
 ProgressFn = Callable[[MissionType, int, int], None]
 
 _STATUSTEXT_GRACE_S = 0.15  # a vehicle's STATUSTEXT explaining a refusal may trail its MISSION_ACK
+_STORE_NOT_READY = re.compile(r"Only 0 items are supported")  # ArduPilot right after boot
+_STARTUP_RETRY_S = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,10 +58,13 @@ class RetryPolicy:
     request_timeout_s: float = 1.5
     item_timeout_s: float = 0.25
     max_retries: int = 5
+    startup_wait_s: float = 15.0
 
     def __post_init__(self) -> None:
         if self.request_timeout_s <= 0 or self.item_timeout_s <= 0 or self.max_retries < 0:
             raise UsageError("retry policy timeouts must be > 0 and max_retries >= 0")
+        if self.startup_wait_s < 0:
+            raise UsageError("retry policy startup_wait_s must be >= 0")
 
     @property
     def give_up_after_s(self) -> float:
@@ -178,12 +186,13 @@ def _ack_error(conn: Connection, msg: Message, action: str, mission_type: int, m
     return MissionAckError(text, result=int(msg.type), mission_type=int(mission_type), statustexts=said)
 
 
-def _with_prefix(exc: TransferError, prefix: str) -> TransferError:
-    """The same error with context in front of its message (attributes kept)."""
+def _with_prefix(exc: TransferError, prefix: str, suffix: str = "") -> TransferError:
+    """The same error with context around its message (attributes kept)."""
     if isinstance(exc, MissionAckError):
-        return MissionAckError(prefix + str(exc), result=exc.result, mission_type=exc.mission_type,
+        return MissionAckError(prefix + str(exc) + suffix, result=exc.result, mission_type=exc.mission_type,
                                statustexts=exc.statustexts)
-    return TransferError(prefix + str(exc))
+    return TransferError(prefix + str(exc) + suffix)
+
 
 
 def _checked_items(items: Sequence[MissionItem], mission_type: MissionType) -> tuple[MissionItem, ...]:
@@ -202,14 +211,39 @@ def _checked_items(items: Sequence[MissionItem], mission_type: MissionType) -> t
 
 # ---------------------------------------------------------------------------------------------- upload
 
+def _store_not_ready(conn: Connection, exc: MissionAckError) -> bool:
+    """ArduPilot's answer while its mission store is not ready yet (right after boot)."""
+    return (conn.autopilot == "ardupilot" and exc.result == MavMissionResult.NO_SPACE
+            and any(_STORE_NOT_READY.search(text) for text in exc.statustexts))
+
+
 def upload(conn: Connection, items: Sequence[MissionItem], mission_type: MissionType = MissionType.MISSION, *,
            policy: RetryPolicy = RetryPolicy(), on_progress: ProgressFn | None = None) -> TransferReport:
     """Upload one list; returns when the vehicle has ACCEPTED it, raises TransferError otherwise.
 
-    The items' ``seq`` must be 0..N-1 in order; their mission_type is set to ``mission_type``.
+    The items' ``seq`` must be 0..N-1 in order; their mission_type is set to ``mission_type``. A
+    just-booted ArduPilot's NO_SPACE is waited out for up to ``policy.startup_wait_s``.
     """
     mission_type = MissionType(mission_type)
     items = _checked_items(items, mission_type)
+    deadline = time.monotonic() + policy.startup_wait_s
+    while True:
+        try:
+            return _upload_once(conn, items, mission_type, policy, on_progress)
+        except MissionAckError as exc:
+            if not _store_not_ready(conn, exc):
+                raise
+            if time.monotonic() + _STARTUP_RETRY_S > deadline:
+                raise _with_prefix(exc, "", f"; its mission store was still not ready after "
+                                            f"{policy.startup_wait_s:g} s of retries (ArduPilot answers so "
+                                            "right after boot): wait and upload again") from None
+            log.info("upload %s: ArduPilot's mission store is not ready yet; retrying", type_name(mission_type))
+            time.sleep(_STARTUP_RETRY_S)
+
+
+def _upload_once(conn: Connection, items: tuple[MissionItem, ...], mission_type: MissionType, policy: RetryPolicy,
+                 on_progress: ProgressFn | None) -> TransferReport:
+    """One upload attempt (see :func:`upload`)."""
     count = len(items)
     started, mark = time.monotonic(), conn.statustext_count()
     ts, tc, name = conn.target_system, conn.target_component, type_name(mission_type)
