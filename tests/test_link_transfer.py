@@ -228,6 +228,17 @@ def test_clear_and_set_current(conn, fake, flavour):
     assert all(items == () for items in fake.state.lists.values())
 
 
+def test_ardupilot_refuses_clear_of_all_types_so_each_list_is_cleared():
+    """ArduPilot answers MISSION_CLEAR_ALL(MAV_MISSION_TYPE_ALL) with UNSUPPORTED (4.8-dev SITL)."""
+    with FakeAutopilot("ardupilot") as vehicle, Connection(vehicle.gcs_address) as link:
+        upload_plan(link, plan_for("ardupilot", 5, rally=True))
+        with link.subscribe("MISSION_ACK") as acks:
+            link.send("mission_clear_all", target_system=1, target_component=1, mission_type=MissionType.ALL)
+            assert acks.get(1.0).type == MavMissionResult.UNSUPPORTED
+        assert clear(link, MissionType.ALL).mission_type == MissionType.ALL
+        assert all(items == () for items in vehicle.state.lists.values())
+
+
 def test_legacy_requests_are_answered_with_item_int(conn, flavour):
     """ArduPilot asks with MISSION_REQUEST (#40), PX4 with MISSION_REQUEST_INT: both get MISSION_ITEM_INT."""
     with conn.subscribe("MISSION_REQUEST", "MISSION_REQUEST_INT") as sub:

@@ -387,8 +387,16 @@ def download(conn: Connection, mission_type: MissionType = MissionType.MISSION, 
 
 def clear(conn: Connection, mission_type: MissionType = MissionType.MISSION, *,
           policy: RetryPolicy = RetryPolicy()) -> TransferReport:
-    """Clear one list (or all, with MissionType.ALL) with MISSION_CLEAR_ALL; waits for the ACK."""
+    """Clear one list (or all, with MissionType.ALL) with MISSION_CLEAR_ALL; waits for the ACK.
+
+    ArduPilot refuses MissionType.ALL (MAV_MISSION_UNSUPPORTED): there the lists are cleared one by one.
+    """
     mission_type = MissionType(mission_type)
+    if mission_type == MissionType.ALL and not profile_for(conn.autopilot).clears_all_types:
+        reports = [clear(conn, kind, policy=policy) for kind in (MissionType.MISSION, MissionType.FENCE,
+                                                                   MissionType.RALLY)]
+        return TransferReport(mission_type, 0, sum(r.elapsed_s for r in reports), sum(r.resends for r in reports),
+                              tuple(text for r in reports for text in r.statustexts))
     started, mark = time.monotonic(), conn.statustext_count()
     ts, tc, name = conn.target_system, conn.target_component, type_name(mission_type)
 

@@ -60,7 +60,8 @@ class AutopilotProfile:
     board's storage. The vehicle's own answer (MAV_MISSION_NO_SPACE) remains the final word.
     ``stored`` and ``native`` map an item to its stored and its native form (module docstring);
     ``acceptance_radius_param`` names the parameter that sets the waypoint acceptance radius when the
-    autopilot does not keep NAV_WAYPOINT's param2 (None: it does).
+    autopilot does not keep NAV_WAYPOINT's param2 (None: it does). ``clears_all_types``: MISSION_CLEAR_ALL
+    with MAV_MISSION_TYPE_ALL clears all lists (PX4); ArduPilot answers it with MAV_MISSION_UNSUPPORTED.
     """
 
     name: str
@@ -72,6 +73,7 @@ class AutopilotProfile:
     stored: ItemForm
     native: ItemForm
     acceptance_radius_param: str | None = None
+    clears_all_types: bool = True
 
     def home_item(self, home: GeoPoint) -> MissionItem:
         """The seq-0 placeholder ArduPilot expects: NAV_WAYPOINT at home, frame GLOBAL, z = AMSL."""
@@ -222,7 +224,7 @@ PX4 = AutopilotProfile(name="px4", mav_autopilot=12, home_item_at_seq0=False,
 ARDUPILOT = AutopilotProfile(name="ardupilot", mav_autopilot=3, home_item_at_seq0=True,
                              max_mission_items=700, max_fence_items=70, fence_alt_max_param="FENCE_ALT_MAX",
                              stored=_ardupilot_stored, native=_ardupilot_native,
-                             acceptance_radius_param="WPNAV_RADIUS")
+                             acceptance_radius_param="WPNAV_RADIUS", clears_all_types=False)
 
 PROFILES: dict[str, AutopilotProfile] = {p.name: p for p in (PX4, ARDUPILOT)}
 
