@@ -9,5 +9,5 @@ if [ $# -lt 1 ]; then
 fi
 mission=$1; shift
 port=${PX4_GCS_PORT:-14550}
-uavgso upload "$mission" --connection "udpin:0.0.0.0:${port}" --autopilot px4 --timeout-s 20 "$@"
-uavgso download --connection "udpin:0.0.0.0:${port}" --autopilot px4 -o "${OUT:-px4-onboard.plan}"
+uavgso upload "$mission" --connection "udpin:127.0.0.1:${port}" --autopilot px4 --timeout-s 20 "$@"
+uavgso download --connection "udpin:127.0.0.1:${port}" --autopilot px4 -o "${OUT:-px4-onboard.plan}"
