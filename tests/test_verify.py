@@ -40,7 +40,8 @@ ARDUPILOT_CASES = [
     (item(16, 5, (0.0, 2.0, 0.0, 90.0), 500.123), item(16, 0, z=f32(500.12))),
     (item(16, 11, (0.0, 0.0, 0.0, NAN), 5.555), item(16, 10, z=f32(5.55))),
     (item(16, 6, (7.9, 0.0, 0.0, NAN), -0.53), item(16, 3, (7.0, 0.0, 0.0, 0.0), f32(-0.52))),
-    (item(178, 2, (1.0, 2.345, -2.0, 7.0), 13.0, x=11, y=12), item(178, 0, (1.0, f32(2.345), -2.0, 0.0), 0.0, x=0, y=0)),
+    (item(178, 2, (1.0, 2.345, -2.0, 7.0), 13.0, x=11, y=12),
+     item(178, 0, (1.0, f32(2.345), -2.0, 0.0), 0.0, x=0, y=0)),
     (item(19, 6, (5.6, 3.3, 0.0, 0.0), 3.0), item(19, 3, (5.0, 0.0, 1.0, 0.0), 3.0)),
     (item(21, 6, (0.0, 0.0, 0.0, NAN), 0.0), item(21, 3, (0.0, 0.0, 0.0, 1.0), 0.0)),
     (item(21, 6, (2.5, 1.0, 0.0, -3.0), 0.001), item(21, 3, (2.0, 0.0, 0.0, -1.0), 0.0)),
@@ -103,7 +104,8 @@ def test_px4_keeps_what_ardupilot_drops(field: str, wrong: object) -> None:
 def test_commands_outside_the_tables_are_compared_as_sent_after_the_frame_mapping() -> None:
     spline = item(82, 6, (1.5, 0.0, 0.0, NAN), 3.0)  # NAV_SPLINE_WAYPOINT: not modelled
     assert ARDUPILOT.stored(spline) == replace(spline, frame=3)
-    assert [d.field for d in diff_items([spline], [replace(spline, frame=3, param1=1.0)], profile=ARDUPILOT)] == ["param1"]
+    diffs = diff_items([spline], [replace(spline, frame=3, param1=1.0)], profile=ARDUPILOT)
+    assert [d.field for d in diffs] == ["param1"]
 
 
 def test_ardupilot_altitude_is_truncated_centimetres_of_float32_and_the_wire_value_hits_each_centimetre() -> None:
@@ -113,7 +115,8 @@ def test_ardupilot_altitude_is_truncated_centimetres_of_float32_and_the_wire_val
         wire = ardupilot_wire_alt(cm / 100)
         assert ardupilot_alt_cm(wire) == cm
         assert abs(wire - cm / 100) <= 2 * abs(float(np.spacing(np.float32(cm / 100)))) + 1e-12
-    assert ardupilot_wire_alt(0.534) == ardupilot_wire_alt(0.53) and ardupilot_wire_alt(0.536) == ardupilot_wire_alt(0.54)
+    assert ardupilot_wire_alt(0.534) == ardupilot_wire_alt(0.53)
+    assert ardupilot_wire_alt(0.536) == ardupilot_wire_alt(0.54)
 
 
 def test_native_form_loses_nothing_the_autopilot_keeps() -> None:

@@ -3,10 +3,10 @@
 Where the autopilots come from: ``UAVGSO_PX4_SITL`` / ``UAVGSO_ARDUPILOT_SITL`` (a folder with the
 bundles' start.sh/stop.sh, e.g. around your own build), else the bundles in ``UAVGSO_SITL_BUNDLES``
 (default ``../shared/sitl`` beside the clone), unpacked with ``tar -xJf`` once per session into a pytest
-tmp folder. Without either, every sitl test skips with one line of reason. Each test module gets its own
-fresh autopilot (new WORKDIR; ArduPilot's EEPROM wiped), started and stopped through ``sitl/sitl.sh``,
-which waits for the lock ``/tmp/uavgso-sitl-KIND.lock`` and leaves it held by the autopilot while it
-runs; teardown stops it by its PID, also when a test failed.
+tmp folder. Without either, every sitl test module skips, with one line of reason for all of them. Each
+test module gets its own fresh autopilot (new WORKDIR; ArduPilot's EEPROM wiped), started and stopped
+through ``sitl/sitl.sh``, which waits for the lock ``/tmp/uavgso-sitl-KIND.lock`` and leaves it held by
+the autopilot while it runs; teardown stops it by its PID, also when a test failed.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ class Sitl:
 
 
 def bundles_dir() -> Path:
+    """Where the SITL bundles are: UAVGSO_SITL_BUNDLES, default the shared folder beside the clone."""
     return Path(os.environ.get("UAVGSO_SITL_BUNDLES", ROOT.parent / "shared" / "sitl"))
 
 
@@ -60,14 +61,21 @@ def _own_build(kind: str) -> Path | None:
     return Path(value) if value else None
 
 
+def _available(kind: str) -> bool:
+    return _own_build(kind) is not None or (bundles_dir() / BUNDLES[kind]).is_file()
+
+
 def _skip_unless_available(kind: str) -> None:
-    """One skip reason for every sitl test when no autopilot is there at all, one per kind otherwise."""
-    available = {k: _own_build(k) is not None or (bundles_dir() / BUNDLES[k]).is_file() for k in BUNDLES}
-    if not any(available.values()):
-        pytest.skip(f"no SITL autopilots: no bundles in {bundles_dir()} (UAVGSO_SITL_BUNDLES) and neither "
-                    "UAVGSO_PX4_SITL nor UAVGSO_ARDUPILOT_SITL is set (see sitl/README.md)")
-    if not available[kind]:
+    if not _available(kind):
         pytest.skip(f"no {kind} SITL: no {BUNDLES[kind]} in {bundles_dir()} and {OWN_BUILD[kind]} is not set")
+
+
+def skip_module_without_autopilots() -> None:
+    """Skip the calling test module when no SITL autopilot is there at all (raised here, so that pytest
+    folds the skips of all modules into one line)."""
+    if not any(_available(kind) for kind in BUNDLES):
+        pytest.skip(f"no SITL autopilots: no bundles in {bundles_dir()} (UAVGSO_SITL_BUNDLES) and neither "
+                    "UAVGSO_PX4_SITL nor UAVGSO_ARDUPILOT_SITL is set (see sitl/README.md)", allow_module_level=True)
 
 
 @pytest.fixture(scope="session")

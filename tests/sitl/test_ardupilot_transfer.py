@@ -26,7 +26,10 @@ from uavgso.mission.items import MavMissionResult, MissionItem, MissionPlan, Mis
 from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
 from uavgso.mission.profiles import ARDUPILOT  # noqa: E402
 
+from .conftest import skip_module_without_autopilots  # noqa: E402
+
 pytestmark = pytest.mark.sitl
+skip_module_without_autopilots()
 
 LAT, LON = 473977420, 85455940
 NAN = math.nan
@@ -91,7 +94,8 @@ def test_storage_model_matches_ardupilot(ardupilot_sitl):
                MissionItem(12, 3, 16, 0.0, 0.0, 0.0, 0.0, LAT + 900, LON + 900, 1.05),
                MissionItem(13, 2, 20, param4=0.0)]
     fence = [MissionItem(i, 6, 5002, 3.0, 1.5, 2.5, 3.5, LAT + a, LON + b, 7.5, autocontinue=1,
-                         mission_type=MissionType.FENCE) for i, (a, b) in enumerate([(-500, -500), (-500, 500), (500, 0)])]
+                         mission_type=MissionType.FENCE)
+             for i, (a, b) in enumerate([(-500, -500), (-500, 500), (500, 0)])]
     fence += [MissionItem(3, 3, 5003, 30.77, 1.0, 2.0, 3.0, LAT, LON, 5.0, mission_type=MissionType.FENCE),
               MissionItem(4, 0, 5000, 1.0, 2.0, 3.0, 4.0, LAT + 7, LON + 7, 9.0, mission_type=MissionType.FENCE)]
     rally = [MissionItem(0, 6, 5100, 1.0, 2.0, 3.0, 4.0, LAT + 1200, LON - 800, 15.77, autocontinue=1,

@@ -24,7 +24,10 @@ from uavgso.mission.items import MavMissionResult, MissionItem, MissionType  # n
 from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
 from uavgso.mission.profiles import PX4  # noqa: E402
 
+from .conftest import skip_module_without_autopilots  # noqa: E402
+
 pytestmark = pytest.mark.sitl
+skip_module_without_autopilots()
 
 LAT, LON = 473977420, 85455940
 NAN = math.nan
@@ -104,7 +107,8 @@ def test_storage_model_matches_px4(conn):
                MissionItem(4, 6, 21, 0.0, 1.0, 0.0, NAN, LAT + 300, LON, 0.0),
                MissionItem(5, 2, 20, param4=0.0)]
     fence = [MissionItem(i, 6, 5002, 3.0, 1.5, 2.5, 3.5, LAT + a, LON + b, 7.5, autocontinue=1,
-                         mission_type=MissionType.FENCE) for i, (a, b) in enumerate([(-500, -500), (-500, 500), (500, 0)])]
+                         mission_type=MissionType.FENCE)
+             for i, (a, b) in enumerate([(-500, -500), (-500, 500), (500, 0)])]
     fence.append(MissionItem(3, 0, 5004, 12.34, 0.0, 0.0, 0.0, LAT, LON, 0.0, mission_type=MissionType.FENCE))
     rally = [MissionItem(0, 3, 5100, 1.0, 2.0, 3.0, 4.0, LAT + 1300, LON - 900, 15.77, mission_type=MissionType.RALLY)]
     for kind, items in ((MissionType.MISSION, mission), (MissionType.FENCE, fence), (MissionType.RALLY, rally)):

@@ -9,8 +9,8 @@ timeout" and no ACK (PX4's behaviour), stores a list only once its last item arr
 form the real autopilot stores it (``AutopilotProfile.stored``: ArduPilot's plain frames, centimetre
 altitudes, dropped params...), and answers a repeated last item after completion with the ACK again.
 Downloads are served statelessly: any request for an existing seq gets that item as MISSION_ITEM_INT,
-a request beyond the list gets MISSION_ACK(INVALID_SEQUENCE). It also handles MISSION_CLEAR_ALL (the ArduPilot flavour, like
-ArduPilot, refuses MAV_MISSION_TYPE_ALL with UNSUPPORTED) and MISSION_SET_CURRENT.
+a request beyond the list gets MISSION_ACK(INVALID_SEQUENCE). It also handles MISSION_CLEAR_ALL (the
+ArduPilot flavour, like ArduPilot, refuses MAV_MISSION_TYPE_ALL with UNSUPPORTED) and MISSION_SET_CURRENT.
 
 Replies go through ``send(name, **fields)``; the fake puts its fault injection behind that.
 """

@@ -186,13 +186,12 @@ def _ack_error(conn: Connection, msg: Message, action: str, mission_type: int, m
     return MissionAckError(text, result=int(msg.type), mission_type=int(mission_type), statustexts=said)
 
 
-def _with_prefix(exc: TransferError, prefix: str, suffix: str = "") -> TransferError:
+def _with_context(exc: TransferError, prefix: str = "", suffix: str = "") -> TransferError:
     """The same error with context around its message (attributes kept)."""
     if isinstance(exc, MissionAckError):
         return MissionAckError(prefix + str(exc) + suffix, result=exc.result, mission_type=exc.mission_type,
                                statustexts=exc.statustexts)
     return TransferError(prefix + str(exc) + suffix)
-
 
 
 def _checked_items(items: Sequence[MissionItem], mission_type: MissionType) -> tuple[MissionItem, ...]:
@@ -234,9 +233,9 @@ def upload(conn: Connection, items: Sequence[MissionItem], mission_type: Mission
             if not _store_not_ready(conn, exc):
                 raise
             if time.monotonic() + _STARTUP_RETRY_S > deadline:
-                raise _with_prefix(exc, "", f"; its mission store was still not ready after "
-                                            f"{policy.startup_wait_s:g} s of retries (ArduPilot answers so "
-                                            "right after boot): wait and upload again") from None
+                raise _with_context(exc, suffix=f"; its mission store was still not ready after "
+                                                f"{policy.startup_wait_s:g} s of retries (ArduPilot answers "
+                                                "so right after boot): wait and upload again") from None
             log.info("upload %s: ArduPilot's mission store is not ready yet; retrying", type_name(mission_type))
             time.sleep(_STARTUP_RETRY_S)
 
@@ -484,7 +483,7 @@ def upload_plan(conn: Connection, plan: MissionPlan, verify: bool = True, *, pol
             if not reports:
                 raise
             done = ", ".join(f"{r.count} {type_name(r.mission_type)} items" for r in reports)
-            raise _with_prefix(exc, f"uploaded {done}, but then ") from None
+            raise _with_context(exc, prefix=f"uploaded {done}, but then ") from None
     if verify:
         for kind, items in lists:
             verify_list(conn, _checked_items(items, kind), kind, policy=policy,

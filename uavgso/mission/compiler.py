@@ -134,9 +134,9 @@ def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: 
     """The map bounds' x/y rectangle, grown by ``margin_m``, as one 4-vertex inclusion polygon.
 
     Items: cmd NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 = 4 (vertex count), frame GLOBAL_INT (PX4) or
-    GLOBAL (ArduPilot; no altitude either way), mission_type FENCE, current=1 on the first vertex and autocontinue 0 (what MAVSDK's QGC
-    importer produces; MAVSDK refuses a list without exactly one current item). Vertices run
-    counter-clockwise seen from above. A start or goal on the map edge lies on the fence line, so a
+    GLOBAL (ArduPilot; no altitude either way), mission_type FENCE, current=1 on the first vertex and
+    autocontinue 0 (what MAVSDK's QGC importer produces; MAVSDK refuses a list without exactly one
+    current item). Vertices run counter-clockwise seen from above. A start or goal on the map edge lies on the fence line, so a
     small positive ``margin_m`` is advisable when flying.
     """
     profile = _profile(spec, autopilot)
