@@ -26,12 +26,12 @@ from uavgso.mission.items import MavMissionResult, MissionItem, MissionPlan, Mis
 from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
 from uavgso.mission.profiles import ARDUPILOT  # noqa: E402
 
-from .conftest import skip_module_without_autopilots  # noqa: E402
+from .conftest import HOME, skip_module_without_autopilots  # noqa: E402
 
 pytestmark = pytest.mark.sitl
 skip_module_without_autopilots()
 
-LAT, LON = 473977420, 85455940
+LAT, LON = round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7)  # where the fixture puts the vehicle
 NAN = math.nan
 HOME_ITEM = MissionItem(0, 0, 16, param4=0.0, x=LAT, y=LON, z=488.0)
 

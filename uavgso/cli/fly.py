@@ -109,8 +109,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="how long to wait for the vehicle's heartbeat (default 10)")
     p.add_argument("--link-timeout-s", type=float, default=1.5, metavar="S",
                    help="abort (hold) after this long without heartbeat or position (default 1.5)")
-    p.add_argument("--max-lead-in-m", type=float, default=5.0, metavar="M",
-                   help="longest straight lead-in from the vehicle to the plan's start (default 5)")
+    p.add_argument("--max-lead-in-m", type=float, default=10.0, metavar="M",
+                   help="longest lead-in from the vehicle to the plan's start (default 10)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (pymavlink backend)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=run_fly)

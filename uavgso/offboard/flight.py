@@ -63,7 +63,7 @@ class FlightOptions:
     yaw: str | float = "path"
     acceleration: bool = True
     origin: str = "auto"
-    max_lead_in_m: float = 5.0
+    max_lead_in_m: float = 10.0
     corridor_m: float | None = None
     vehicle_limits: bool = True
     takeoff_timeout_s: float = 60.0
