@@ -31,12 +31,13 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 EXAMPLES = """examples:
-  uavgso fly missions/map1.yaml --connection udpin:0.0.0.0:14540 --arm                  # PX4 SITL
-  uavgso fly missions/map1.yaml --connection tcp:127.0.0.1:5760 --arm --backend pymavlink  # ArduPilot SITL
-  uavgso plan missions/map1.yaml --json > plan.json
-  uavgso fly missions/map1.yaml --plan-json plan.json --connection udpout:127.0.0.1:14555 --arm --backend mavsdk
-  uavgso fake-autopilot --connection udpin:127.0.0.1:14555 --sim --speedup 5 --at-start missions/map1.yaml &
-  uavgso fly missions/map1.yaml --connection udpout:127.0.0.1:14555 --arm --speedup 5
+  uavgso fly missions/flight/map1.yaml --connection udpin:127.0.0.1:14550 --arm         # PX4 SITL
+  uavgso fly missions/flight/map1.yaml --connection tcp:127.0.0.1:5760 --arm            # ArduPilot SITL
+  uavgso fly missions/flight/map1.yaml --connection tcpout://127.0.0.1:5760 --arm --backend mavsdk
+  uavgso plan missions/flight/map1.yaml --json > plan.json
+  uavgso fly missions/flight/map1.yaml --plan-json plan.json --connection udpout:127.0.0.1:14555 --arm --backend mavsdk
+  uavgso fake-autopilot --connection udpin:127.0.0.1:14555 --sim --speedup 5 --at-start missions/flight/map1.yaml &
+  uavgso fly missions/flight/map1.yaml --connection udpout:127.0.0.1:14555 --arm --speedup 5
 """
 
 
@@ -66,8 +67,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the fly command."""
     p = subparsers.add_parser("fly", help="fly a planned trajectory offboard and report the tracking error",
                               description="Plan MISSION (or load --plan-json), stream its trajectory as local NED "
-                                          "position+velocity setpoints (PX4 OFFBOARD, ArduPilot GUIDED), then "
-                                          "command hold and report tracking error and clearance.",
+                                          "position+velocity+acceleration setpoints (PX4 OFFBOARD, ArduPilot "
+                                          "GUIDED) within the vehicle's own limits, watch every position against "
+                                          "the corridor around the planned path (hold and exit 7 on leaving it), "
+                                          "then command hold and report tracking error, deviation and clearance.",
                               epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("mission", help="mission YAML file (the world, home and vehicle limits)")
     p.add_argument("--plan-json", metavar="FILE", help="fly the waypoints of a saved 'uavgso plan --json' result "
