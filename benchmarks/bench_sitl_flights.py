@@ -50,9 +50,12 @@ def row(kind: str, mission: str, mode: str, flight, check) -> str:
     dev = (f"{r['max_deviation_m']:.2f} / {r['rms_deviation_m']:.2f}" if "max_deviation_m" in r
            else f"{r.get('max_deviation_m', float('nan')):.2f}" if r else "-")
     track = f"{r['tracking_max_m']:.2f} / {r['tracking_rms_m']:.2f}" if "tracking_max_m" in r else "-"
+    errors = [line.removeprefix("uavgso: error: ") for line in flight.stderr.splitlines()
+              if line.startswith("uavgso: error:")]
+    note = errors[-1].split(";")[0] if errors else ""
     return (f"| {kind} | {mission} | {mode} | {flight.code} | {dev} | {track} | "
             f"{check.max_deviation_m:.2f} / {check.rms_deviation_m:.2f} | {check.inside} | {check.min_clearance_m:.2f} | "
-            f"{r.get('corridor_m', '-')} | {flight.wall_s:.0f} s |")
+            f"{r.get('corridor_m', '-')} | {flight.wall_s:.0f} s | {note} |")
 
 
 def main() -> int:
@@ -62,8 +65,9 @@ def main() -> int:
     p.add_argument("--modes", default="offboard-pymavlink,offboard-mavsdk,auto")
     args = p.parse_args()
     print("| autopilot | map | mode | exit | report: deviation max / RMS (m) | report: tracking max / RMS (m) | "
-          "witness: deviation max / RMS (m) | witness: points inside | witness: min clearance (m) | corridor (m) | wall |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "witness: deviation max / RMS (m) | witness: points inside | witness: min clearance (m) | corridor (m) | wall | "
+          "error |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for kind in args.autopilot or ["px4", "ardupilot"]:
         connection, witness, mavsdk_url = LINKS[kind]
         with tempfile.TemporaryDirectory(prefix=f"bench-{kind}-") as tmp:
