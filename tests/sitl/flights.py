@@ -155,3 +155,53 @@ def wait_until_armable(connection: str, timeout_s: float = 120.0) -> None:
             time.sleep(0.2)
     finally:
         backend.close()
+
+
+def mavsdk_url(connection: str) -> str:
+    """The MAVSDK URL of a pymavlink connection string (udpin:H:P -> udpin://H:P, tcp:H:P -> tcpout://H:P)."""
+    kind, host, port = connection.split(":")
+    return f"{'udpin' if kind == 'udpin' else 'tcpout'}://{host}:{port}"
+
+
+def ready(sitl):  # noqa: ANN001, ANN201 - a conftest.Sitl
+    """The autopilot made ready for flights: short RTLs between them, and armable."""
+    set_params(sitl.connection, RTL_PARAMS[sitl.kind], timeout_s=60.0)
+    wait_until_armable(sitl.connection)
+    return sitl
+
+
+def fly_and_check(sitl, mission: str, backend: str, *args: str):  # noqa: ANN001, ANN201
+    """Fly ``missions/flight/MISSION.yaml`` with a witness, bring the vehicle home; (flight, spec, check)."""
+    path = FLIGHT_MISSIONS / f"{mission}.yaml"
+    connection = sitl.connection if backend == "pymavlink" else mavsdk_url(sitl.connection)
+    try:
+        flight = fly(connection, sitl.second, path, "--backend", backend, *args)
+    finally:
+        return_home(sitl.connection)
+    spec = load_mission(path)
+    return flight, spec, witness_check(spec, flight.track, planned_path(spec))
+
+
+def one_line_error(stderr: str) -> str:
+    errors = [line for line in stderr.splitlines() if line.startswith("uavgso: error:")]
+    assert len(errors) == 1 and "Traceback" not in stderr, stderr[-2000:]
+    return errors[0]
+
+
+def assert_completed_in_corridor(flight, spec, witness) -> None:  # noqa: ANN001
+    """Exit 0, a safe report, and a witness that saw the same."""
+    assert witness.inside == 0, witness
+    assert flight.code == 0, flight.stderr[-2000:]
+    report = flight.report
+    assert report["outcome"] == "completed" and report["reached_goal"] and report["safe"]
+    assert report["track_points_in_obstacles"] == 0 and report["max_deviation_m"] <= spec.corridor_m
+    assert report["hold_confirmed"]
+    assert witness.points > 50, witness
+    assert witness.max_deviation_m <= spec.corridor_m + 0.15, witness  # the same track, 10 Hz, another message
+
+
+def assert_held_on_leaving_the_corridor(flight) -> None:  # noqa: ANN001
+    """Exit 7, one line naming the corridor, after a hold the vehicle confirmed."""
+    assert flight.code == 7, flight.stderr[-2000:]
+    error = one_line_error(flight.stderr)
+    assert "left the corridor" in error and "commanded to" in error and "not confirmed" not in error, error
