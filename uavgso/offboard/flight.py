@@ -46,6 +46,7 @@ log = logging.getLogger(__name__)
 ORIGIN_METHODS = ("auto", "global", "here", "identity")
 _LEAD_IN_MIN_M = 0.05
 _POSITION_SLACK_M = 0.2
+_LEAD_IN_ROOM_M = 1.5  # a lead-in planned around obstacles may use this much room around the vehicle
 _TAKEOFF_TOLERANCE_M = 0.3  # height (m) and speed (m/s) within which the takeoff counts as settled
 
 StageFn = Callable[[str], None]
@@ -209,7 +210,8 @@ class OffboardFlight:
             return rest_to_rest(here_enu, start, vehicle.cruise_speed_m_s, vehicle.max_accel_m_s2)
         from ..pipeline import run_pipeline
 
-        lo, hi = world.bounds_lo, world.bounds_hi
+        around = _stretched(self.world, here_enu, _LEAD_IN_ROOM_M)  # room to go around an obstacle's end
+        lo, hi = around.bounds_lo, around.bounds_hi
         spec = self.spec.model_copy(update={"start": tuple(here_enu.tolist()), "goal": tuple(start.tolist()),
                                             "bounds": self.spec.bounds.model_copy(update={"min": tuple(lo.tolist()),
                                                                                           "max": tuple(hi.tolist())})})
@@ -236,7 +238,7 @@ class OffboardFlight:
             phases.append(("lead-in", sample_setpoints(lead, frame, rate, yaw=float(main.yaw_deg[0]),
                                                        acceleration=opts.acceleration)))
         phases.append(("trajectory", main))
-        lenient = _stretched(self.world, here_enu)
+        lenient = _stretched(self.world, here_enu, _LEAD_IN_ROOM_M)
         for name, series in phases:
             enu, _ = series_to_enu(series, frame)
             bad = np.flatnonzero(~(lenient if name == "lead-in" else self.world).points_free(enu))
@@ -319,8 +321,8 @@ def stream_options(rate_hz: float = 20.0, time_scale: float = 1.0, *, acceptance
                          link_timeout_s=link_timeout_s, **more)
 
 
-def _stretched(world: World, point_enu: np.ndarray) -> World:
-    """``world`` with its bounds grown to take in ``point_enu`` and a little slack around it."""
-    lo = np.minimum(world.bounds_lo, point_enu - _POSITION_SLACK_M)
-    hi = np.maximum(world.bounds_hi, point_enu + _POSITION_SLACK_M)
+def _stretched(world: World, point_enu: np.ndarray, slack_m: float = _POSITION_SLACK_M) -> World:
+    """``world`` with its bounds grown to take in ``point_enu`` and ``slack_m`` around it."""
+    lo = np.minimum(world.bounds_lo, point_enu - slack_m)
+    hi = np.maximum(world.bounds_hi, point_enu + slack_m)
     return dataclasses.replace(world, bounds_lo=lo, bounds_hi=hi)
