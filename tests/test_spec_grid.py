@@ -126,6 +126,8 @@ def test_paper_profile_grid_matches_notes():
 
 
 def test_bundled_demo_mission_is_map1():
-    """uavgso/data/map1.yaml (installed with the package for `uavgso demo`) must not drift from missions/."""
-    bundled = MISSIONS.parent / "uavgso" / "data" / "map1.yaml"
-    assert bundled.read_text() == (MISSIONS / "map1.yaml").read_text()
+    """uavgso/data/map1.yaml (installed with the package for `uavgso demo`) must not drift from the flight
+    variant of Map 1 it flies (missions/flight/map1.yaml); only its name (map1) differs."""
+    bundled = load_mission(MISSIONS.parent / "uavgso" / "data" / "map1.yaml")
+    flight = load_mission(MISSIONS / "flight" / "map1.yaml")
+    assert bundled.name == "map1" and bundled == flight.model_copy(update={"name": "map1"})
