@@ -216,7 +216,9 @@ class OffboardFlight:
                                             "bounds": self.spec.bounds.model_copy(update={"min": tuple(lo.tolist()),
                                                                                           "max": tuple(hi.tolist())})})
         try:
-            lead = run_pipeline(spec, "optimal").trajectory
+            planned = run_pipeline(spec, "optimal")
+            # the same kind of trajectory as the flight's (rest-to-rest legs by default), at the vehicle's limits
+            lead = plan_trajectory(planned.waypoints, planned.problem.world, self.vehicle, mode=self.trajectory.mode)
         except (PlanningError, MissionFileError) as exc:
             raise FlightError(f"no lead-in from the vehicle ({np.round(here_enu, 2).tolist()}) to the plan's start: "
                               f"{exc}") from None
