@@ -170,7 +170,8 @@ def test_ends_in_hold_with_the_stream_running_until_the_mode_changed(flown):
 
 
 def test_speedup_made_it_faster_than_real_time(flown, planned):
-    assert flown.wall_s < planned.trajectory.duration_s / 2
+    # the streamed flight's own wall time (arming, takeoff and settling come on top, and vary with CPU load)
+    assert flown.report.wall_s < planned.trajectory.duration_s / 2
     assert flown.report.clock_ratio is None or flown.report.clock_ratio == pytest.approx(SPEEDUP, rel=0.1)
 
 

@@ -3,9 +3,11 @@
 The flight's own report is built from what its link heard; tests and benchmarks check it against this
 recorder, which shares nothing with the flight but the vehicle. It asks for the position stream itself
 (ArduPilot streams nothing until asked) and maps each fix to the plan's ENU frame: latitude/longitude
-around the plan's home, height = ``alt`` (AMSL) minus the altitude of the vehicle's home (HOME_POSITION,
-the latest one: both autopilots reset home at arming). ``relative_alt`` is not used: on PX4 SITL it
-jumped by up to 1.3 m from one fix to the next while ``alt`` and the local position stayed smooth.
+around the plan's home, height = ``alt`` (AMSL) above the ground the vehicle stood on when recording began
+(the median ``alt`` of the first ``ground_fixes`` fixes; start the recorder before takeoff). Neither
+HOME_POSITION nor ``relative_alt`` serves: on PX4 SIH the home altitude jumped by up to 1.6 m within
+seconds on the ground and sat 0.6-1 m off the ``alt`` of the vehicle standing there, and ``relative_alt``
+(``alt`` minus that home) jumped with it, while ``alt`` and the local position stayed smooth.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from .connection import Connection
 FloatArray = NDArray[np.float64]
 
 GLOBAL_POSITION_INT = 33
-HOME_POSITION = 242
 
 
 @dataclass(frozen=True)
@@ -45,12 +46,12 @@ class RecordedTrack:
 class TrackRecorder:
     """Record GLOBAL_POSITION_INT from ``conn`` (not yet opened) at ``rate_hz`` until :meth:`stop`."""
 
-    def __init__(self, conn: Connection, home: Home, rate_hz: float = 10.0) -> None:
+    def __init__(self, conn: Connection, home: Home, rate_hz: float = 10.0, ground_fixes: int = 10) -> None:
         self.conn = conn
         self.home = home
         self.rate_hz = rate_hz
+        self.ground_fixes = ground_fixes
         self._rows: list[tuple[float, int, int, int]] = []
-        self._home_amsl_m: float | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -62,31 +63,22 @@ class TrackRecorder:
         return self
 
     def _run(self) -> None:
-        with self.conn.subscribe("GLOBAL_POSITION_INT", "HOME_POSITION") as sub:
-            asked = heard = time.monotonic()
+        with self.conn.subscribe("GLOBAL_POSITION_INT") as sub:
+            asked = time.monotonic()
             while not self._stop.is_set():
                 msg = sub.get(0.2)
-                now = time.monotonic()
-                if msg is not None and msg.get_type() == "HOME_POSITION":
-                    self._home_amsl_m = msg.altitude / 1000.0
-                elif msg is not None:
-                    self._rows.append((now, msg.lat, msg.lon, msg.alt))
-                    heard = now
-                if now - asked > 2.0:  # home again (it moves at arming); the stream if it stopped
-                    self.conn.send("command_long", target_system=self.conn.target_system,
-                                   target_component=self.conn.target_component, command=512, confirmation=0,
-                                   param1=HOME_POSITION, param2=0, param3=0, param4=0, param5=0, param6=0, param7=0)
-                    if now - heard > 2.0:
-                        self.conn.request_stream(GLOBAL_POSITION_INT, self.rate_hz)
-                    asked = now
+                if msg is not None:
+                    self._rows.append((time.monotonic(), msg.lat, msg.lon, msg.alt))
+                elif time.monotonic() - asked > 2.0:  # a lost request, or a vehicle that reset its streams
+                    self.conn.request_stream(GLOBAL_POSITION_INT, self.rate_hz)
+                    asked = time.monotonic()
 
     def track(self) -> RecordedTrack:
         """What was recorded so far."""
         rows = np.array(self._rows, dtype=np.float64).reshape(-1, 4)
         if not len(rows):
             return RecordedTrack(np.zeros(0), np.zeros((0, 3)))
-        home = self._home_amsl_m if self._home_amsl_m is not None else self.home.alt_amsl_m
-        height = rows[:, 3] / 1e3 - home
+        height = (rows[:, 3] - float(np.median(rows[:self.ground_fixes, 3]))) / 1e3
         enu = geodetic_to_enu(rows[:, 1] / 1e7, rows[:, 2] / 1e7, height, self.home)
         enu[:, 2] = height
         return RecordedTrack(rows[:, 0], enu)

@@ -122,7 +122,10 @@ class OffboardBackend(Protocol):
 
     def arm(self) -> PendingCommand: ...
 
-    def takeoff(self, altitude_rel_m: float, home_amsl_m: float | None) -> PendingCommand: ...
+    def takeoff(self, altitude_rel_m: float, altitude_amsl_m: float | None) -> PendingCommand:
+        """Take off to ``altitude_rel_m`` above the vehicle's home, which is ``altitude_amsl_m`` AMSL (the
+        form PX4's MAV_CMD_NAV_TAKEOFF needs; None if unknown)."""
+        ...
 
     def set_mode(self, role: str) -> PendingCommand:
         """Switch to the mode of a role of :mod:`uavgso.offboard.modes` (hold, brake, mission, rtl, ...)."""

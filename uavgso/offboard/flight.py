@@ -122,7 +122,16 @@ class OffboardFlight:
                                   "(does it have a position estimate?)")
             time.sleep(0.02)
 
-    def _frame(self, here_ned: np.ndarray) -> LocalFrame:
+    def _ground_down_m(self, duration_s: float = 1.0) -> float:
+        """The vehicle's local D on the ground, averaged over ``duration_s`` (its estimate jitters)."""
+        samples: list[float] = []
+        deadline = time.monotonic() + duration_s / self.options.stream.time_scale
+        while time.monotonic() < deadline or not samples:
+            samples.append(float(self._position(self.options.stream.link_timeout_s)[2]))
+            time.sleep(0.05)
+        return float(np.mean(samples))
+
+    def _frame(self, here_ned: np.ndarray, ground_down_m: float | None = None) -> LocalFrame:
         method = self.options.origin
         home = self.spec.home
         if method == "identity":
@@ -133,23 +142,35 @@ class OffboardFlight:
         geo = self.backend.geo(self.options.geo_timeout_s)
         self._home_amsl_m = geo.home.alt_m if geo.home is not None else None
         if geo.origin is not None:
-            return frame_from_vehicle(home, geo.origin, geo.home)
+            return frame_from_vehicle(home, geo.origin, geo.home, ground_down_m)
         if method == "global":
             raise FlightError("the vehicle sent no GPS_GLOBAL_ORIGIN (no global position?): "
                               "use --origin here with the vehicle standing at the plan's start")
         log.warning("the vehicle sent no GPS_GLOBAL_ORIGIN: assuming it stands at the plan's start")
         return frame_from_here(home, start_ground, here_ned)
 
+    def _takeoff_altitudes(self, frame: LocalFrame, target_m: float) -> tuple[float, float | None]:
+        """The takeoff target as the autopilot's command wants it: (metres above the vehicle's home,
+        AMSL metres), both aimed at ``target_m`` above the ground of ``frame`` (home and ground differ
+        on PX4 SIH by up to a metre)."""
+        if frame.origin is None:
+            return target_m, self._home_amsl_m + target_m if self._home_amsl_m is not None else None
+        amsl = frame.origin.alt_m - frame.home_down_m + target_m  # the estimate's altitude = origin alt - D
+        above_home = amsl - self._home_amsl_m if self._home_amsl_m is not None else target_m
+        return above_home, amsl
+
     def _arm_and_take_off(self, here_ned: np.ndarray) -> LocalFrame:
         backend = self.backend
         status = backend.status()
+        ground = None
         if not status.armed:
+            ground = self._ground_down_m()  # disarmed: it stands on the ground, plan z = 0
             prepare = backend.prepare_to_arm(status.mode)
             if prepare is not None:
                 self._wait(prepare, "switch to a mode that can arm and take off")
             self._wait(backend.arm(), "arm")
             self._stage("armed")
-        frame = self._frame(here_ned)
+        frame = self._frame(here_ned, ground)
         height = float(frame.ned_to_enu(here_ned)[0, 2])
         target = self.options.takeoff_height_m or max(float(self.spec.start[2]), MIN_TAKEOFF_ALT_M)
         if height > 0.3:
@@ -158,7 +179,8 @@ class OffboardFlight:
         if self._home_amsl_m is None and backend.autopilot == "px4":
             home = backend.geo(self.options.geo_timeout_s).home
             self._home_amsl_m = home.alt_m if home is not None else None
-        self._wait(backend.takeoff(target, self._home_amsl_m), f"take off to {target:.1f} m")
+        above_home, amsl = self._takeoff_altitudes(frame, target)
+        self._wait(backend.takeoff(above_home, amsl), f"take off to {target:.1f} m")
         scale = self.options.stream.time_scale
         deadline = time.monotonic() + self.options.takeoff_timeout_s / scale
         settled_since: float | None = None

@@ -9,16 +9,17 @@ home, z = height above home) becomes a local NED setpoint in three steps:
 1. horizontally through geodetic coordinates: p -> (lat, lon) around the plan's home, then (lat, lon) ->
    north/east around the vehicle's origin (pymap3d, exact on the ellipsoid; the two tangent planes are
    not parallel, which matters at kilometres, not here);
-2. vertically relative to the vehicle's *home*: plan z = 0 is the altitude of the vehicle's home (the
-   ground it took off from), which lies ``home_down_m = origin_alt - home_alt`` metres below the origin in
-   local NED (down positive). This is the reference MAVLink missions use too (GLOBAL_RELATIVE_ALT), so a
-   plan flown offboard and as a mission flies the same heights;
+2. vertically relative to the ground the vehicle took off from: plan z = 0 is the vehicle's own local D
+   while it stood there before arming (``home_down_m``, down positive), which is what its position
+   estimate says about that ground; a vehicle found already flying gets its *home* instead, which lies
+   ``origin_alt - home_alt`` metres below the origin. Home is the reference MAVLink missions use too
+   (GLOBAL_RELATIVE_ALT), and both autopilots set it at arming where the vehicle stands;
 3. NED axes: N = y, E = x, D = -z.
 
 Both directions are exact to micrometres over a mission area (the inverse neglects the height of the
 tangent plane above the ellipsoid, d^2 / 2R, in the horizontal conversion: 3 um at 500 m).
 
-:func:`frame_from_vehicle` builds it from GPS_GLOBAL_ORIGIN and HOME_POSITION; :func:`frame_from_here`
+:func:`frame_from_vehicle` builds it from GPS_GLOBAL_ORIGIN and the ground (or HOME_POSITION); :func:`frame_from_here`
 from the vehicle's current local position when it stands at the plan's start (no GPS); and
 :meth:`LocalFrame.identity` when the vehicle's local origin *is* the plan's home on the ground.
 See docs/frames-and-altitudes.md.
@@ -106,16 +107,27 @@ class LocalFrame:
                 f"{plan_home_ned[2]:.2f}) m")
 
 
-def frame_from_vehicle(plan_home: Home, origin: GeoPoint, home: GeoPoint | None) -> LocalFrame:
-    """The mapping from the vehicle's GPS_GLOBAL_ORIGIN and HOME_POSITION (altitudes AMSL, metres).
+def frame_from_vehicle(plan_home: Home, origin: GeoPoint, home: GeoPoint | None,
+                       ground_down_m: float | None = None) -> LocalFrame:
+    """The mapping from the vehicle's GPS_GLOBAL_ORIGIN and, for heights, the ground it stands on.
 
-    Without a home, plan z = 0 is taken at the plan home's AMSL altitude instead.
+    ``ground_down_m`` is the vehicle's own local D while it stood on the ground (disarmed, before takeoff):
+    plan z = 0 is there. It is the better datum: PX4 SIH's HOME_POSITION altitude jumped by up to 1.6 m
+    within seconds on the ground and sat 0.6-1 m off the altitude its own position estimate gave there.
+    Without it, plan z = 0 is the HOME_POSITION altitude (AMSL), else the plan home's.
     """
-    ground_amsl = home.alt_m if home is not None else plan_home.alt_amsl_m
     for name, value in (("origin latitude", origin.lat_deg), ("origin longitude", origin.lon_deg),
-                        ("origin altitude", origin.alt_m), ("home altitude", ground_amsl)):
+                        ("origin altitude", origin.alt_m)):
         if not math.isfinite(value):
             raise ValueError(f"{name} is not finite")
+    if ground_down_m is not None:
+        if not math.isfinite(ground_down_m):
+            raise ValueError("the ground's local altitude is not finite")
+        return LocalFrame(plan_home, origin, float(ground_down_m), (0.0, 0.0),
+                          "GPS_GLOBAL_ORIGIN + the ground under the vehicle")
+    ground_amsl = home.alt_m if home is not None else plan_home.alt_amsl_m
+    if not math.isfinite(ground_amsl):
+        raise ValueError("home altitude is not finite")
     method = "GPS_GLOBAL_ORIGIN + HOME_POSITION" if home is not None else "GPS_GLOBAL_ORIGIN (no home)"
     return LocalFrame(plan_home, origin, float(origin.alt_m - ground_amsl), (0.0, 0.0), method)
 

@@ -313,7 +313,7 @@ class MavsdkBackend:
     def arm(self) -> PendingCommand:
         return self._track(_SdkCommand("arm", self._action.arm_async, self._action_result()))
 
-    def takeoff(self, altitude_rel_m: float, home_amsl_m: float | None) -> PendingCommand:
+    def takeoff(self, altitude_rel_m: float, altitude_amsl_m: float | None) -> PendingCommand:
         from mavsdk.plugins.action import ActionError
 
         try:

@@ -299,12 +299,13 @@ class PymavlinkBackend:
     def arm(self) -> PendingCommand:
         return self.command("arm", MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
 
-    def takeoff(self, altitude_rel_m: float, home_amsl_m: float | None) -> PendingCommand:
+    def takeoff(self, altitude_rel_m: float, altitude_amsl_m: float | None) -> PendingCommand:
         name = f"takeoff to {altitude_rel_m:.1f} m"
         if self.autopilot == "px4":  # param7 is AMSL; NaN elsewhere: current position, current yaw
-            if home_amsl_m is None:
-                raise LinkError("a PX4 takeoff needs the home altitude (HOME_POSITION), which never came")
-            return self.command(name, MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, home_amsl_m + altitude_rel_m)
+            if altitude_amsl_m is None:
+                raise LinkError("a PX4 takeoff needs an AMSL altitude (GPS_GLOBAL_ORIGIN or HOME_POSITION), "
+                                "which never came")
+            return self.command(name, MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, altitude_amsl_m)
         return self.command(name, MAV_CMD_NAV_TAKEOFF, *[0.0] * 6, altitude_rel_m)  # ArduPilot: above home
 
     def set_mode(self, role: str) -> PendingCommand:
