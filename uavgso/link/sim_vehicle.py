@@ -12,9 +12,16 @@ It plugs into :class:`~uavgso.link.fake_autopilot.FakeAutopilot` through its ext
   (MAV_CMD_NAV_TAKEOFF: PX4 reads param7 as AMSL altitude, NaN = parameter MIS_TAKEOFF_ALT, and goes
   AUTO.TAKEOFF then AUTO.LOITER; ArduPilot needs GUIDED, reads param7 as altitude above home, and stays
   GUIDED). MAV_CMD_MISSION_START, NAV_RETURN_TO_LAUNCH and NAV_LAND switch modes.
-* **Dynamics**: a point mass with bounded acceleration. Setpoint following is feed-forward velocity
-  (and acceleration) plus P on position, then P on velocity, clipped to ``max_speed_m_s`` /
-  ``max_accel_m_s2``. SET_POSITION_TARGET_LOCAL_NED (frame LOCAL_NED) honours its ``type_mask``.
+* **Dynamics** (:mod:`uavgso.link.sim_dynamics`): a point mass under a cascaded position controller
+  (feed-forward velocity and acceleration plus P on position, then P on velocity) with speed,
+  acceleration and jerk limits, a response lag and a setpoint delay, and an estimator whose drift makes
+  the *reported* position wander from the truth. How much of each is a profile (:mod:`uavgso.link.sim_config`):
+  ``SimConfig()`` / ``SimConfig.profile("ideal")`` tracks within centimetres (for tests of the protocol),
+  ``"px4-sih"`` and ``"ardupilot-sitl"`` behave like those SITL autopilots (``docs/simulated-vehicle.md``).
+  The autopilot's logic (controller, modes, telemetry) works on the estimate, the physics on the truth:
+  :attr:`SimVehicle.position_ned` is the estimate (what LOCAL_POSITION_NED reports),
+  :attr:`SimVehicle.true_position_ned` the truth. SET_POSITION_TARGET_LOCAL_NED (frame LOCAL_NED) honours
+  its ``type_mask``.
 * **Offboard loss**: PX4 drops from OFFBOARD into Hold (AUTO.LOITER) when setpoints stop for more than
   ``COM_OF_LOSS_T`` (1 s), with a STATUSTEXT. (Real PX4's default action is Position mode, which holds
   too.) ArduPilot GUIDED keeps its last position target, and drops velocity/acceleration targets after 3 s.
@@ -53,6 +60,16 @@ from ..spec import Home
 from . import constants as c
 from .endpoint import Message
 from .fake_autopilot import FakeAutopilot
+from .sim_config import PROFILES, SimConfig
+from .sim_dynamics import DelayLine, Multicopter
+from .sim_dynamics import Target as _Target
+from .sim_dynamics import add as _add
+from .sim_dynamics import clip as _clip
+from .sim_dynamics import norm as _norm
+from .sim_dynamics import sub as _sub
+
+__all__ = ["PROFILES", "CommandRecord", "ModeChange", "ReceivedSetpoint", "SimConfig", "SimVehicle",
+           "make_sim_autopilot", "spawn_below_start"]
 
 log = logging.getLogger(__name__)
 
@@ -81,44 +98,10 @@ IGNORE_ACCELERATION = 0b111 << 6
 IGNORE_YAW = 1 << 10
 IGNORE_YAW_RATE = 1 << 11
 
-_GROUND_EPS_M = 0.02
 _MAX_CATCH_UP_S = 0.5  # vehicle seconds integrated per physics call at most (after a stall)
 _SUBSTEP_S = 0.01
 _PARAMS = {"px4": {"MIS_TAKEOFF_ALT": 2.5, "COM_OF_LOSS_T": 1.0, "NAV_ACC_RAD": 2.0, "MPC_XY_CRUISE": 5.0},
            "ardupilot": {"WPNAV_SPEED": 500.0, "WPNAV_RADIUS": 200.0, "RTL_ALT": 1000.0, "PILOT_TKOFF_ALT": 0.0}}
-
-
-@dataclass(frozen=True, slots=True)
-class SimConfig:
-    """The simulated vehicle's parameters; speeds and accelerations in m/s and m/s^2, times in vehicle seconds.
-
-    ``spawn`` is where it stands on the ground (default: home), ``origin`` its local NED origin and
-    GPS_GLOBAL_ORIGIN (default: home); ``physics_hz`` and ``telemetry_hz`` are wall rates.
-    """
-
-    speedup: float = 1.0
-    spawn: GeoPoint | None = None
-    origin: GeoPoint | None = None
-    physics_hz: float = 100.0
-    telemetry_hz: float = 30.0
-    max_speed_m_s: float = 10.0
-    max_accel_m_s2: float = 6.0
-    position_gain: float = 3.0
-    velocity_gain: float = 12.0
-    climb_speed_m_s: float = 1.5
-    land_speed_m_s: float = 1.5
-    cruise_speed_m_s: float = 5.0
-    rtl_speed_m_s: float = 5.0
-    rtl_alt_m: float = 10.0
-    yaw_rate_deg_s: float = 180.0
-    guided_target_timeout_s: float = 3.0
-    disarm_after_landing_s: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in ("speedup", "physics_hz", "telemetry_hz", "max_speed_m_s", "max_accel_m_s2"):
-            value = getattr(self, name)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be positive, got {value}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,35 +136,6 @@ class ModeChange:
 
 
 @dataclass(slots=True)
-class _Target:
-    """What the controller tracks this step: a position (or None), a feed-forward velocity and acceleration."""
-
-    position: Vec | None
-    velocity: Vec = (0.0, 0.0, 0.0)
-    acceleration: Vec = (0.0, 0.0, 0.0)
-
-
-def _add(a: Vec, b: Vec, k: float = 1.0) -> Vec:
-    return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2])
-
-
-def _sub(a: Vec, b: Vec) -> Vec:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _norm(a: Vec) -> float:
-    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-
-
-def _clip(a: Vec, limit: float) -> Vec:
-    n = _norm(a)
-    if n <= limit or n == 0.0:
-        return a
-    k = limit / n
-    return (a[0] * k, a[1] * k, a[2] * k)
-
-
-@dataclass(slots=True)
 class _Mission:
     """Progress through the stored mission in AUTO."""
 
@@ -191,19 +145,19 @@ class _Mission:
     speed_m_s: float = 5.0
 
 
-@dataclass(slots=True)
-class _Physics:
+@dataclass(frozen=True, slots=True)
+class _Estimate:
+    """The vehicle's own idea of its state (what the mode logic works with)."""
+
     position: Vec
-    velocity: Vec = (0.0, 0.0, 0.0)
-    yaw_deg: float = 0.0
-    landed: bool = True
-    landed_since_s: float = 0.0
+    velocity: Vec
 
 
 class SimVehicle:
     """The simulation attached to one FakeAutopilot (construct before ``fake.start()``)."""
 
-    def __init__(self, fake: FakeAutopilot, config: SimConfig = SimConfig()) -> None:
+    def __init__(self, fake: FakeAutopilot, config: SimConfig = SimConfig(),
+                 rng: np.random.Generator | None = None) -> None:
         self.fake = fake
         self.config = config
         self.state = fake.state
@@ -217,15 +171,18 @@ class SimVehicle:
                                  alt_amsl_m=self.origin.alt_m)
         self.ground_down_m = self.origin.alt_m - spawn.alt_m
         start = self.geodetic_to_ned(spawn.lat_deg, spawn.lon_deg, spawn.alt_m)
-        self.physics = _Physics(position=(start[0], start[1], self.ground_down_m))
+        self.rng = rng if rng is not None else np.random.default_rng(config.seed)
+        self.physics = Multicopter(config, (start[0], start[1], self.ground_down_m), self.ground_down_m, self.rng)
         self.params: dict[str, float] = dict(_PARAMS[self.autopilot])
+        self.params.update(config.params)
         self.armed = False
         self.mode = "AUTO.LOITER" if self.autopilot == "px4" else "STABILIZE"
         self.setpoints: deque[ReceivedSetpoint] = deque(maxlen=200_000)
         self.commands: list[CommandRecord] = []
         self.modes: list[ModeChange] = [ModeChange(0.0, time.monotonic(), self.mode, "boot")]
         self.statustexts: list[str] = []
-        self._setpoint: ReceivedSetpoint | None = None
+        self._setpoint: ReceivedSetpoint | None = None  # the latest received
+        self._delayed: DelayLine[ReceivedSetpoint] = DelayLine(config.setpoint_delay_s)  # the one acting
         self._hold: Vec | None = None
         self._climb_to: Vec | None = None  # takeoff target
         self._rtl_phase = ""
@@ -276,15 +233,29 @@ class SimVehicle:
 
     @property
     def position_ned(self) -> Vec:
-        return self.physics.position
+        """Where the vehicle thinks it is: what it reports (LOCAL_POSITION_NED) and what its controller holds."""
+        return self.physics.est_position
 
     @property
     def velocity_ned(self) -> Vec:
+        """The vehicle's velocity estimate (what it reports)."""
+        return self.physics.est_velocity
+
+    @property
+    def true_position_ned(self) -> Vec:
+        """Where it really is (differs from :attr:`position_ned` by the estimator's drift)."""
+        return self.physics.position
+
+    @property
+    def true_velocity_ned(self) -> Vec:
         return self.physics.velocity
 
     @property
     def landed(self) -> bool:
         return self.physics.landed
+
+    def _estimate(self) -> "_Estimate":
+        return _Estimate(self.physics.est_position, self.physics.est_velocity)
 
     # ------------------------------------------------------------------------------------ modes
     def _default_cruise(self) -> float:
@@ -319,9 +290,10 @@ class SimVehicle:
             self._hold = self._stopping_point()  # ArduPilot GUIDED holds until it gets a target
             if self.autopilot == "ardupilot":
                 self._setpoint = None
+                self._delayed.clear()
         elif name == m.mode_for_role(self.autopilot, "mission").name:
             self._mission.started = self.armed and (self.autopilot == "px4" or not p.landed)
-            self._mission.segment_start = p.position
+            self._mission.segment_start = self.position_ned
             self._mission.arrived_s = None
         elif name == m.mode_for_role(self.autopilot, "rtl").name:
             self._rtl_phase = "climb"
@@ -329,12 +301,11 @@ class SimVehicle:
         self._heartbeat_now()
 
     def _stopping_point(self) -> Vec:
-        p = self.physics
-        v = p.velocity
+        here, v = self.position_ned, self.velocity_ned
         speed = _norm(v)
-        if p.landed:
-            return p.position
-        return _add(p.position, v, speed / (2.0 * self.config.max_accel_m_s2))
+        if self.physics.landed:
+            return here
+        return _add(here, v, speed / (2.0 * self.config.max_accel_m_s2))
 
     def statustext(self, text: str, severity: int = c.MAV_SEVERITY_INFO) -> None:
         self.statustexts.append(text)
@@ -359,7 +330,8 @@ class SimVehicle:
                 self.statustext("Arming denied: not in an arm-capable mode", c.MAV_SEVERITY_ERROR)
                 return c.MAV_RESULT_DENIED
             self.armed = True
-            lat, lon, alt = self.ned_to_geodetic(self.physics.position)
+            self.physics.arm()
+            lat, lon, alt = self.ned_to_geodetic(self.position_ned)
             self.state.home = GeoPoint(lat, lon, alt)  # both autopilots set home where they arm
             if self.mode == m.mode_for_role(self.autopilot, "mission").name:
                 self.set_mode(self.mode, "armed in mission mode")
@@ -374,10 +346,7 @@ class SimVehicle:
 
     def _disarm(self, reason: str) -> None:
         self.armed = False
-        p = self.physics
-        p.position = (p.position[0], p.position[1], self.ground_down_m)
-        p.velocity = (0.0, 0.0, 0.0)
-        p.landed = True
+        self.physics.put_down(self.now_s())
         log.info("sim: disarmed (%s)", reason)
         if self.autopilot == "px4" and self.mode in ("AUTO.RTL", "AUTO.LAND", "AUTO.MISSION"):
             self.set_mode("AUTO.LOITER", "landed")
@@ -401,7 +370,7 @@ class SimVehicle:
             rel = p7 if math.isfinite(p7) else 1.0
         if not rel > 0:
             return MAV_RESULT_FAILED
-        x, y, _ = self.physics.position
+        x, y, _ = self.position_ned
         self._climb_to = (x, y, home_down - rel)
         if self.autopilot == "px4":
             self.set_mode("AUTO.TAKEOFF", "takeoff command")
@@ -462,6 +431,7 @@ class SimVehicle:
                               (float(msg.afx), float(msg.afy), float(msg.afz)), float(msg.yaw))
         self.setpoints.append(sp)
         self._setpoint = sp
+        self._delayed.push(sp.vehicle_s, sp)
 
     def _param_value(self, name: str) -> None:
         names = sorted(self.params)
@@ -490,10 +460,10 @@ class SimVehicle:
     def _send_position(self) -> None:
         self._physics_tick()  # report the state as of now, not as of the last physics tick
         p = self.physics
-        (x, y, z), (vx, vy, vz) = p.position, p.velocity
+        (x, y, z), (vx, vy, vz) = p.est_position, p.est_velocity
         t_ms = self.state.time_boot_ms()
         self.fake.send("local_position_ned", time_boot_ms=t_ms, x=x, y=y, z=z, vx=vx, vy=vy, vz=vz)
-        lat, lon, alt = self.ned_to_geodetic(p.position)
+        lat, lon, alt = self.ned_to_geodetic((x, y, z))
         heading = round((p.yaw_deg % 360.0) * 100) % 36000
         self.fake.send("global_position_int", time_boot_ms=t_ms, lat=round(lat * 1e7), lon=round(lon * 1e7),
                        alt=round(alt * 1000), relative_alt=round((alt - self.state.home.alt_m) * 1000),
@@ -518,33 +488,8 @@ class SimVehicle:
 
     def _step(self, now: float, h: float) -> None:
         target = self._behaviour(now)
-        p = self.physics
-        cfg = self.config
-        if not self.armed or target is None or (p.landed and not self._wants_up(target)):
-            p.velocity = (0.0, 0.0, 0.0)
-            return
-        if target.position is not None:
-            v_cmd = _add(target.velocity, _sub(target.position, p.position), cfg.position_gain)
-        else:
-            v_cmd = target.velocity
-        v_cmd = _clip(v_cmd, cfg.max_speed_m_s)
-        accel = _clip(_add(target.acceleration, _sub(v_cmd, p.velocity), cfg.velocity_gain), cfg.max_accel_m_s2)
-        velocity = _clip(_add(p.velocity, accel, h), cfg.max_speed_m_s)
-        position = _add(p.position, velocity, h)
-        if position[2] >= self.ground_down_m:  # on (or below) the ground
-            position = (position[0], position[1], self.ground_down_m)
-            velocity = (0.0, 0.0, 0.0) if velocity[2] >= 0 else velocity
-        p.position, p.velocity = position, velocity
-        on_ground = position[2] >= self.ground_down_m - _GROUND_EPS_M and _norm(velocity) < 0.2
-        if on_ground and not p.landed:
-            p.landed_since_s = now
-        p.landed = on_ground
-        self._turn(h, velocity)
-
-    def _wants_up(self, target: _Target) -> bool:
-        if target.position is not None and target.position[2] < self.ground_down_m - 0.05:
-            return True
-        return target.velocity[2] < -0.05
+        if self.physics.step(now, h, target, self.armed):
+            self._turn(h, self.physics.velocity)
 
     def _turn(self, h: float, velocity: Vec) -> None:
         sp = self._setpoint
@@ -582,7 +527,7 @@ class SimVehicle:
         if mode == m.mode_for_role(self.autopilot, "land").name:
             return _Target(None, (0.0, 0.0, self.config.land_speed_m_s))
         if self._hold is None:
-            self._hold = p.position
+            self._hold = self.position_ned
         return _Target(self._hold)
 
     def _descending_done(self) -> bool:
@@ -591,18 +536,18 @@ class SimVehicle:
     def _takeoff(self, _now: float) -> _Target:
         goal = self._climb_to
         assert goal is not None
-        p = self.physics
-        if abs(p.position[2] - goal[2]) < 0.05 and abs(p.velocity[2]) < 0.2:
+        here, v = self.position_ned, self.velocity_ned
+        if abs(here[2] - goal[2]) < 0.05 and abs(v[2]) < 0.2:
             self._climb_to = None
             if self.autopilot == "px4":
                 self.set_mode("AUTO.LOITER", "takeoff complete")
             self._hold = goal
             return _Target(goal)
-        return self._goto(goal, p.position, self.config.climb_speed_m_s)
+        return self._goto(goal, here, self.config.climb_speed_m_s)
 
     def _goto(self, goal: Vec, segment_start: Vec, speed: float) -> _Target:
         """Fly the straight line ``segment_start`` -> ``goal`` at ``speed``, braking to stop at the goal."""
-        p = self.physics.position
+        p = self.position_ned
         to_goal = _sub(goal, p)
         dist = _norm(to_goal)
         if dist < 1e-6:
@@ -621,21 +566,24 @@ class SimVehicle:
         return _Target(None, along)
 
     def _offboard(self, now: float) -> _Target:
-        sp = self._setpoint
+        latest = self._setpoint
         if self.autopilot == "px4":
-            if sp is None or now - sp.vehicle_s > self.params.get("COM_OF_LOSS_T", 1.0):
+            if latest is None or now - latest.vehicle_s > self.params.get("COM_OF_LOSS_T", 1.0):
                 self.statustext("Failsafe activated: offboard signal lost, holding", c.MAV_SEVERITY_WARNING)
                 self.set_mode("AUTO.LOITER", "offboard signal lost")
                 return _Target(self._hold)
-        elif sp is None or (self.physics.landed and self._climb_to is None):
-            return _Target(self._hold or self.physics.position)  # ArduPilot: setpoints do not lift off
+        elif latest is None or (self.physics.landed and self._climb_to is None):
+            return _Target(self._hold or self.position_ned)  # ArduPilot: setpoints do not lift off
+        sp = self._delayed.at(now)  # the setpoint acting now (setpoint_delay_s after it arrived)
+        if sp is None:
+            return _Target(self._hold or self.position_ned)
         mask = sp.type_mask
         position = None if mask & IGNORE_POSITION == IGNORE_POSITION else sp.position
-        stale = self.autopilot == "ardupilot" and now - sp.vehicle_s > self.config.guided_target_timeout_s
+        stale = self.autopilot == "ardupilot" and now - latest.vehicle_s > self.config.guided_target_timeout_s
         velocity = (0.0, 0.0, 0.0) if stale or mask & IGNORE_VELOCITY == IGNORE_VELOCITY else sp.velocity
         accel = (0.0, 0.0, 0.0) if stale or mask & IGNORE_ACCELERATION == IGNORE_ACCELERATION else sp.acceleration
         if position is None and stale:
-            position = self.physics.position
+            position = self.position_ned
         return _Target(position, velocity, accel)
 
     def _mission_items(self) -> tuple[MissionItem, ...]:
@@ -647,7 +595,7 @@ class SimVehicle:
         else:  # relative to home (3, 6) and, simplified, terrain frames
             alt = self.state.home.alt_m + float(item.z)
         if item.x == 0 and item.y == 0:
-            lat, lon, _ = self.ned_to_geodetic(self.physics.position)
+            lat, lon, _ = self.ned_to_geodetic(self.position_ned)
             return self.geodetic_to_ned(lat, lon, alt)
         return self.geodetic_to_ned(item.x / 1e7, item.y / 1e7, alt)
 
@@ -662,13 +610,13 @@ class SimVehicle:
         if reached is not None:
             self.fake.send("mission_item_reached", seq=reached)
         items = self._mission_items()
-        self._mission.segment_start = self.physics.position
+        self._mission.segment_start = self.position_ned
         self._mission.arrived_s = None
         if self.state.current_seq + 1 < len(items):
             self.state.current_seq += 1
         else:
             self._mission.started = False
-            self._hold = self.physics.position
+            self._hold = self.position_ned
             if self.autopilot == "px4":
                 self.set_mode("AUTO.LOITER", "mission finished")
         self.fake.mission.send_current()
@@ -678,12 +626,12 @@ class SimVehicle:
         items = self._mission_items()
         first = 1 if self.state.home_at_seq0 else 0
         if not mission.started or not items or self.state.current_seq >= len(items):
-            return _Target(self._hold or self.physics.position)
+            return _Target(self._hold or self.position_ned)
         if self.state.current_seq < first:
             self.state.current_seq = first
         seq = self.state.current_seq
         item = items[seq]
-        p = self.physics
+        p = self._estimate()
         cmd = int(item.command)
         if cmd == MavCmd.DO_CHANGE_SPEED:
             if item.param2 > 0:
@@ -726,7 +674,7 @@ class SimVehicle:
         return _Target(p.position)
 
     def _rtl(self) -> _Target:
-        p = self.physics
+        p = self._estimate()
         home = self.geodetic_to_ned(self.state.home.lat_deg, self.state.home.lon_deg, self.state.home.alt_m)
         rtl_down = home[2] - self.config.rtl_alt_m
         if self._rtl_phase == "climb":
