@@ -76,7 +76,7 @@ _PROFILE_FIELDS: dict[str, dict[str, Any]] = {
         "max_jerk_m_s3": 35.0,
         # calibrated on the Map 1 flight (time error RMS 0.07 / max 0.19 m, path RMS 0.035 / max 0.13 m)
         "setpoint_delay_s": 0.08, "accel_time_constant_s": 0.05,
-        "drift_velocity_sigma_m_s": 0.022, "drift_velocity_sigma_z_m_s": 0.02, "drift_velocity_tau_s": 4.0,
+        "drift_velocity_sigma_m_s": 0.026, "drift_velocity_sigma_z_m_s": 0.022, "drift_velocity_tau_s": 4.0,
         "drift_speed_gain_s_m": 0.5,
         "drift_position_sigma_m": 0.05, "drift_position_sigma_z_m": 0.05, "drift_position_tau_s": 20.0,
         "climb_speed_m_s": 2.5, "land_speed_m_s": 0.5, "cruise_speed_m_s": 5.0,

@@ -123,15 +123,16 @@ class GaussMarkov:
         if self.k >= target:
             return self.out
         phi, x, y, n, alpha = self.phi, self.x, self.y, self.n, self.alpha
-        q = [self.q * (1.0 if scale is None else scale[i]) for i in range(n)]
-        while self.k < target:
-            if not self._block:
-                self._block = self.rng.standard_normal((1024, n)).tolist()[::-1]
-            w = self._block.pop()
+        q = [self.q] * n if scale is None else [self.q * v for v in scale]
+        rng_rows = self._block
+        for _ in range(target - self.k):
+            if not rng_rows:
+                rng_rows = self._block = self.rng.standard_normal((1024, n)).tolist()[::-1]
+            w = rng_rows.pop()
             for i in range(n):
                 x[i] = phi * x[i] + q[i] * w[i]
                 y[i] += alpha * (x[i] - y[i])
-            self.k += 1
+        self.k = target
         if alpha < 1.0:
             self.out = [v * self.gain for v in y]
         return self.out
@@ -275,34 +276,46 @@ class Multicopter:
         False if the vehicle stayed idle (disarmed, no target, or landed and not asked to lift off)."""
         cfg = self.config
         est = self.estimator
-        est.update(now - h, math.hypot(self.velocity[0], self.velocity[1]), self.ground_down_m - self.position[2])
+        (x, y, z), (vx, vy, vz) = self.position, self.velocity
+        if est.active:
+            est.update(now - h, math.hypot(vx, vy), self.ground_down_m - z)
         if not armed or target is None or (self.landed and not self.wants_up(target)):
             self.velocity, self.accel, self.accel_cmd = ZERO, ZERO, ZERO
             return False
-        pe, ve = self.est_position, self.est_velocity
-        kp, kv, kpz, kvz = cfg.position_gain, cfg.velocity_gain, cfg.kp_z, cfg.kv_z
+        bp, bv = est.position_bias, est.velocity_bias
+        kp, kv = cfg.position_gain, cfg.velocity_gain
         tv, ta = target.velocity, target.acceleration
         if target.position is not None:
             tp = target.position
-            v_cmd = (tv[0] + kp * (tp[0] - pe[0]), tv[1] + kp * (tp[1] - pe[1]), tv[2] + kpz * (tp[2] - pe[2]))
+            c0 = tv[0] + kp * (tp[0] - (x + bp[0]))
+            c1 = tv[1] + kp * (tp[1] - (y + bp[1]))
+            c2 = tv[2] + cfg.kp_z * (tp[2] - (z + bp[2]))
         else:
-            v_cmd = tv
-        v_cmd = clip(v_cmd, cfg.max_speed_m_s)
-        if v_cmd[2] < -cfg.max_climb_m_s or v_cmd[2] > cfg.max_descent_m_s:
-            v_cmd = (v_cmd[0], v_cmd[1], min(max(v_cmd[2], -cfg.max_climb_m_s), cfg.max_descent_m_s))
-        accel = (ta[0] + kv * (v_cmd[0] - ve[0]), ta[1] + kv * (v_cmd[1] - ve[1]), ta[2] + kvz * (v_cmd[2] - ve[2]))
-        accel = clip(accel, cfg.max_accel_m_s2)
-        if math.isfinite(cfg.max_jerk_m_s3):
+            c0, c1, c2 = tv
+        n = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        if n > cfg.max_speed_m_s:
+            k = cfg.max_speed_m_s / n
+            c0, c1, c2 = c0 * k, c1 * k, c2 * k
+        c2 = min(max(c2, -cfg.max_climb_m_s), cfg.max_descent_m_s)
+        a0 = ta[0] + kv * (c0 - (vx + bv[0]))
+        a1 = ta[1] + kv * (c1 - (vy + bv[1]))
+        a2 = ta[2] + cfg.kv_z * (c2 - (vz + bv[2]))
+        n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        if n > cfg.max_accel_m_s2:
+            k = cfg.max_accel_m_s2 / n
+            a0, a1, a2 = a0 * k, a1 * k, a2 * k
+        accel: Vec = (a0, a1, a2)
+        if cfg.max_jerk_m_s3 != math.inf:
             accel = add(self.accel_cmd, clip(sub(accel, self.accel_cmd), cfg.max_jerk_m_s3 * h))
             self.accel_cmd = accel
         if cfg.accel_time_constant_s > 0:
             self.accel = add(self.accel, sub(accel, self.accel), h / (cfg.accel_time_constant_s + h))
             accel = self.accel
-        velocity = clip(add(self.velocity, accel, h), cfg.max_speed_m_s)
-        position = add(self.position, velocity, h)
+        velocity = clip((vx + h * accel[0], vy + h * accel[1], vz + h * accel[2]), cfg.max_speed_m_s)
+        position = (x + h * velocity[0], y + h * velocity[1], z + h * velocity[2])
         if position[2] >= self.ground_down_m:  # on (or below) the ground
             position = (position[0], position[1], self.ground_down_m)
-            velocity = (0.0, 0.0, 0.0) if velocity[2] >= 0 else velocity
+            velocity = ZERO if velocity[2] >= 0 else velocity
         self.position, self.velocity = position, velocity
         on_ground = position[2] >= self.ground_down_m - _GROUND_EPS_M and norm(velocity) < 0.2
         if on_ground and not self.landed:
