@@ -20,13 +20,18 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import UavgsoError, UsageError
+from ..link.sim_config import AUTO_PROFILE, PROFILES, resolve_profile
 from .fly import FlightProgress
 
 EXAMPLES = """examples:
   uavgso demo                                   # writes ./uavgso-demo/map1.plan and flight.png
   uavgso demo --backend mavsdk --autopilot ardupilot --output-dir /tmp/demo
+  uavgso demo --sim-profile auto                # a vehicle that flies like PX4 SIH (or ArduPilot SITL)
 """
 STAGES = 7
+#: The demo's vehicle. Not yet "auto": flown by today's ground station, the PX4-SIH-like vehicle strays
+#: out of Map 1's 0.6 m corridor and is held (exit 7) in most runs; docs/simulated-vehicle.md has the figures.
+DEMO_PROFILE = "ideal"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -45,6 +50,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the simulation runs K times faster than real time (default 5)")
     p.add_argument("--rate-hz", type=float, default=20.0, metavar="HZ", help="setpoints per vehicle second (default 20)")
     p.add_argument("--seed", type=int, help="planner seed (default: the mission's)")
+    p.add_argument("--sim-profile", choices=(AUTO_PROFILE, *PROFILES), default=DEMO_PROFILE, metavar="NAME",
+                   help=f"how the simulated vehicle flies: auto (px4-sih or ardupilot-sitl after --autopilot: lag, "
+                        f"estimator drift and limits as measured on that SITL autopilot), px4-sih, ardupilot-sitl, or "
+                        f"ideal (tracks setpoints within centimetres); default {DEMO_PROFILE} (the PX4-like vehicle "
+                        f"leaves Map 1's 0.6 m corridor: see docs/simulated-vehicle.md)")
+    p.add_argument("--sim-seed", type=int, default=0, metavar="N",
+                   help="seed of the simulated vehicle's estimator drift (default 0)")
     p.set_defaults(func=run_demo)
 
 
@@ -110,11 +122,13 @@ def run_demo(args: argparse.Namespace) -> int:
     started = time.monotonic()
     home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)
     fake = FakeAutopilot(args.autopilot, address="udpin:127.0.0.1:0", home=home)
-    sim = SimVehicle(fake, SimConfig(speedup=args.speedup, spawn=spawn_below_start(spec)))
+    profile = resolve_profile(args.sim_profile, args.autopilot)
+    sim = SimVehicle(fake, SimConfig.profile(profile, speedup=args.speedup, spawn=spawn_below_start(spec),
+                                             seed=args.sim_seed))
     with stages.run("vehicle") as st:
         fake.start()
-        st.detail = (f"simulated {args.autopilot} multicopter on 127.0.0.1:{fake.port}, clock {args.speedup:g}x, "
-                     f"standing below the start")
+        st.detail = (f"simulated {args.autopilot} multicopter ({profile}) on 127.0.0.1:{fake.port}, clock "
+                     f"{args.speedup:g}x, standing below the start")
     try:
         with stages.run("plan") as st:
             out = run_pipeline(spec, seed=args.seed)

@@ -8,6 +8,7 @@ import sys
 import threading
 
 from ..errors import UsageError
+from ..link.sim_config import AUTO_PROFILE, PROFILES
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="refuse uploads and clears with this MAV_MISSION_RESULT (e.g. DENIED, NO_SPACE, 14)")
     p.add_argument("--max-items", type=int, metavar="N", help="refuse lists longer than N with NO_SPACE")
     p.add_argument("--signing-key", metavar="FILE", help="require MAVLink 2 signing with this key file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the fault-injection RNG (default 0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the fault-injection RNG and, with --sim, of the vehicle's estimator drift (default 0)")
     p.add_argument("--duration-s", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--sim", action="store_true",
                    help="simulate a multicopter: modes, arming, takeoff, offboard setpoints, AUTO missions")
@@ -47,6 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "fly it with 'uavgso fly --speedup K'")
     p.add_argument("--at-start", metavar="MISSION",
                    help="with --sim: stand on the ground below this mission file's start")
+    p.add_argument("--sim-profile", choices=(AUTO_PROFILE, *PROFILES), default=AUTO_PROFILE, metavar="NAME",
+                   help="with --sim: how the vehicle flies: px4-sih or ardupilot-sitl (lag, estimator drift and "
+                        "limits measured on those SITL autopilots), ideal (tracks setpoints within centimetres), "
+                        "auto (default: the one of --autopilot); see docs/simulated-vehicle.md")
     p.set_defaults(func=run_fake)
 
 
@@ -58,6 +64,7 @@ def run_fake(args: argparse.Namespace) -> int:
     from ..link.faults import FaultConfig
     from ..link.messages import parse_result
     from ..link.signing import load_signing_key
+    from ..link.sim_config import resolve_profile
 
     address = parse_address(args.connection, baud=args.baud)
     reject = None
@@ -74,15 +81,16 @@ def run_fake(args: argparse.Namespace) -> int:
                          signing_key=key)
     if args.sim:
         _attach_sim(fake, args)
-    elif args.speedup != 1.0 or args.at_start:
-        raise UsageError("--speedup and --at-start need --sim")
+    elif args.speedup != 1.0 or args.at_start or args.sim_profile != AUTO_PROFILE:
+        raise UsageError("--speedup, --at-start and --sim-profile need --sim")
     stop = threading.Event()
     timer = None
     if args.duration_s is not None:
         timer = threading.Timer(max(0.0, args.duration_s), stop.set)
         timer.daemon = True
         timer.start()
-    what = f"simulated {args.autopilot} vehicle (speed-up {args.speedup:g}x)" if args.sim else f"fake {args.autopilot} autopilot"
+    what = (f"simulated {args.autopilot} vehicle (speed-up {args.speedup:g}x), profile "
+            f"{resolve_profile(args.sim_profile, args.autopilot)}," if args.sim else f"fake {args.autopilot} autopilot")
     print(f"{what} on {address} (Ctrl-C to stop)", file=sys.stderr, flush=True)
     try:
         fake.run(stop)
@@ -97,6 +105,7 @@ def run_fake(args: argparse.Namespace) -> int:
 
 def _attach_sim(fake: object, args: argparse.Namespace) -> None:
     """Plug the simulated vehicle into the fake (uavgso.link.sim_vehicle)."""
+    from ..link.sim_config import resolve_profile
     from ..link.sim_vehicle import SimConfig, SimVehicle, spawn_below_start
 
     if not args.speedup > 0:
@@ -106,4 +115,6 @@ def _attach_sim(fake: object, args: argparse.Namespace) -> None:
         from ..spec import load_mission
 
         spawn = spawn_below_start(load_mission(args.at_start))
-    SimVehicle(fake, SimConfig(speedup=args.speedup, spawn=spawn))  # type: ignore[arg-type]
+    config = SimConfig.profile(resolve_profile(args.sim_profile, args.autopilot), speedup=args.speedup, spawn=spawn,
+                               seed=args.seed)
+    SimVehicle(fake, config)  # type: ignore[arg-type]
