@@ -140,7 +140,7 @@ def run_demo(args: argparse.Namespace) -> int:
             plan_path = write_plan(plan, out_dir / f"{spec.name}.plan")
             st.detail = f"{plan_path} ({len(plan.mission)} mission items, {len(plan.fence)} fence items)"
         conn = Connection(fake.gcs_address, heartbeat_timeout_s=5.0)
-        backend = PymavlinkBackend(conn)
+        backend = PymavlinkBackend(conn, acceleration=True)  # feed-forward, as 'uavgso fly' sends by default
         backend.open()
         try:
             with stages.run("upload") as st:
@@ -156,7 +156,7 @@ def run_demo(args: argparse.Namespace) -> int:
             if args.backend == "mavsdk":
                 from ..offboard.mavsdk_backend import MavsdkBackend
 
-                backend = MavsdkBackend(f"udpout://127.0.0.1:{fake.port}", connect_timeout_s=5.0)
+                backend = MavsdkBackend(f"udpout://127.0.0.1:{fake.port}", connect_timeout_s=5.0, acceleration=True)
                 backend.open()
             try:
                 options = FlightOptions(stream=stream_options(args.rate_hz, args.speedup,
