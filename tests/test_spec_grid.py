@@ -126,6 +126,16 @@ def test_paper_profile_grid_matches_notes():
 
 
 def test_bundled_demo_mission_is_map1():
-    """uavgso/data/map1.yaml (installed with the package for `uavgso demo`) must not drift from missions/."""
-    bundled = MISSIONS.parent / "uavgso" / "data" / "map1.yaml"
-    assert bundled.read_text() == (MISSIONS / "map1.yaml").read_text()
+    """uavgso/data/map1.yaml (installed with the package for `uavgso demo`) must not drift from missions/: it is
+    Map 1 as flown (missions/flight/map1.yaml, named map1), the paper's map with the flight margins."""
+    import yaml
+
+    def load(path):
+        return yaml.safe_load(path.read_text())
+
+    bundled = load(MISSIONS.parent / "uavgso" / "data" / "map1.yaml")
+    assert bundled == {**load(MISSIONS / "flight" / "map1.yaml"), "name": "map1"}
+    margins = ("safety_margin_m", "flight")
+    paper = load(MISSIONS / "map1.yaml")
+    assert {k: v for k, v in bundled.items() if k not in margins} == \
+        {k: v for k, v in paper.items() if k not in margins}
