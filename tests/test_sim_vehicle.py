@@ -114,7 +114,8 @@ def test_px4_takes_off_from_offboard_follows_setpoints_then_fails_safe_into_hold
         gcs.setpoint(3.0, -2.0, -4.0)
     assert gcs.set_mode("px4", "OFFBOARD", armed=True) == 0
     reached = gcs.wait_for(lambda: (gcs.setpoint(3.0, -2.0, -4.0) or True)
-                           and math.dist(sim.position_ned, (3.0, -2.0, -4.0)) < 0.05, 5.0)
+                           and math.dist(sim.position_ned, (3.0, -2.0, -4.0)) < 0.05
+                           and math.hypot(*sim.velocity_ned) < 0.1, 5.0)  # there, not passing through
     assert reached and sim.mode == "OFFBOARD"
     stopped = sim.setpoints[-1].vehicle_s
     assert gcs.wait_for(lambda: sim.mode != "OFFBOARD", 2.0)
