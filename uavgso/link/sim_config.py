@@ -65,6 +65,8 @@ _PROFILE_FIELDS: dict[str, dict[str, Any]] = {
         "drift_ground_gain": 16.0, "drift_ground_height_m": 1.2,
         "liftoff_jump_m": 1.5, "liftoff_jump_tau_s": 4.0,
         "climb_speed_m_s": 1.5, "land_speed_m_s": 0.7, "cruise_speed_m_s": 5.0,
+        # a takeoff is done within NAV_MC_ALT_RAD (0.8 m) of its altitude: a drifting estimate need not hit it
+        "arrival_tolerance_m": 0.8,
         "params": _PX4_PARAMS,
     },
     "ardupilot-sitl": {
@@ -80,6 +82,7 @@ _PROFILE_FIELDS: dict[str, dict[str, Any]] = {
         "drift_speed_gain_s_m": 0.5,
         "drift_position_sigma_m": 0.05, "drift_position_sigma_z_m": 0.05, "drift_position_tau_s": 20.0,
         "climb_speed_m_s": 2.5, "land_speed_m_s": 0.5, "cruise_speed_m_s": 5.0,
+        "arrival_tolerance_m": 0.2,
         "params": _ARDUPILOT_PARAMS,
     },
 }
@@ -104,7 +107,9 @@ class SimConfig:
     the low-pass both go through; ``liftoff_jump_m`` / ``liftoff_jump_tau_s`` a height-estimate jump at
     liftoff (60-100 % of it, random sign) and the time constant it then decays with. ``seed`` seeds the
     drift (a ``numpy.random.Generator`` passed to SimVehicle overrides it). ``params`` are extra entries
-    of the vehicle's parameter table (name, value), e.g. its limits.
+    of the vehicle's parameter table (name, value), e.g. its limits. ``arrival_tolerance_m``: how close (m)
+    the estimate must come to a takeoff altitude (and, at least, to RTL's and LAND's targets) for the mode
+    logic to move on.
     """
 
     speedup: float = 1.0
@@ -144,13 +149,14 @@ class SimConfig:
     drift_ground_height_m: float = 1.2
     liftoff_jump_m: float = 0.0
     liftoff_jump_tau_s: float = 4.0
+    arrival_tolerance_m: float = 0.05
     seed: int = 0
     params: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("speedup", "physics_hz", "telemetry_hz", "max_speed_m_s", "max_accel_m_s2", "max_climb_m_s",
                      "max_descent_m_s", "max_jerk_m_s3", "drift_velocity_tau_s", "drift_position_tau_s",
-                     "drift_ground_height_m", "liftoff_jump_tau_s"):
+                     "drift_ground_height_m", "liftoff_jump_tau_s", "arrival_tolerance_m"):
             value = getattr(self, name)
             if not value > 0 or math.isnan(value) or (math.isinf(value) and name not in _MAY_BE_INFINITE):
                 raise ValueError(f"{name} must be positive, got {value}")

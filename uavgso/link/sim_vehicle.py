@@ -537,7 +537,7 @@ class SimVehicle:
         goal = self._climb_to
         assert goal is not None
         here, v = self.position_ned, self.velocity_ned
-        if abs(here[2] - goal[2]) < 0.05 and abs(v[2]) < 0.2:
+        if abs(here[2] - goal[2]) < self.config.arrival_tolerance_m and abs(v[2]) < 0.2:
             self._climb_to = None
             if self.autopilot == "px4":
                 self.set_mode("AUTO.LOITER", "takeoff complete")
@@ -642,7 +642,7 @@ class SimVehicle:
             goal_alt = self._item_ned(item)[2]
             goal = (p.position[0], p.position[1], goal_alt) if mission.segment_start is None \
                 else (mission.segment_start[0], mission.segment_start[1], goal_alt)
-            if abs(p.position[2] - goal_alt) < 0.1:
+            if abs(p.position[2] - goal_alt) < max(0.1, self.config.arrival_tolerance_m):
                 self._advance(seq)
                 return _Target(goal)
             return self._goto(goal, mission.segment_start or p.position, self.config.climb_speed_m_s)
@@ -653,7 +653,7 @@ class SimVehicle:
         if cmd == MavCmd.NAV_LAND:
             goal = self._item_ned(item)
             goal = (goal[0], goal[1], p.position[2])
-            if math.hypot(goal[0] - p.position[0], goal[1] - p.position[1]) < 0.3:
+            if math.hypot(goal[0] - p.position[0], goal[1] - p.position[1]) < max(0.3, self.config.arrival_tolerance_m):
                 self.set_mode(m.mode_for_role(self.autopilot, "land").name, "mission LAND item")
                 return _Target(None, (0.0, 0.0, self.config.land_speed_m_s))
             return self._goto(goal, mission.segment_start or p.position, mission.speed_m_s)
@@ -679,14 +679,15 @@ class SimVehicle:
         rtl_down = home[2] - self.config.rtl_alt_m
         if self._rtl_phase == "climb":
             goal = (p.position[0], p.position[1], min(p.position[2], rtl_down))
-            if abs(p.position[2] - goal[2]) < 0.2:
+            if abs(p.position[2] - goal[2]) < max(0.2, self.config.arrival_tolerance_m):
                 self._rtl_phase = "return"
                 self._mission.segment_start = p.position
             return self._goto(goal, goal, self.config.climb_speed_m_s)
         if self._rtl_phase == "return":
             goal = (home[0], home[1], p.position[2] if self._mission.segment_start is None
                     else self._mission.segment_start[2])
-            if math.hypot(goal[0] - p.position[0], goal[1] - p.position[1]) < 0.3 and _norm(p.velocity) < 0.3:
+            near = max(0.3, self.config.arrival_tolerance_m)
+            if math.hypot(goal[0] - p.position[0], goal[1] - p.position[1]) < near and _norm(p.velocity) < 0.3:
                 self._rtl_phase = "land"
             return self._goto(goal, self._mission.segment_start or p.position, self.config.rtl_speed_m_s)
         return _Target(None, (0.0, 0.0, self.config.land_speed_m_s))
