@@ -3,8 +3,9 @@
 The experiments (:mod:`uavgso.link.sim_calibration`) are the ones flown on the real SITL autopilots
 (loopback, offboard, setpoints at 20 Hz, the vehicle's own reported position): hover at a fixed setpoint
 3 m up for 15 s; a straight 20 m quintic line at 2 m/s peak, with position + velocity + acceleration
-setpoints and with positions only; the liftoff and a 1 m hover; and, for ArduPilot, the Map 1 plan flown
-as rest-to-rest legs at 1.5 m/s and 1 m/s^2. Figures are means over seeds (with the range).
+setpoints and with positions only; a blended corner at 1.5 m/s; the liftoff and a 1 m hover; and, for
+ArduPilot, the Map 1 plan flown as rest-to-rest legs at 1.5 m/s and 1 m/s^2. Figures are means over seeds
+(with the range).
 
 * default: on the vehicle model itself (exact, deterministic, fast);
 * ``--link``: hover and the two lines again over MAVLink on 127.0.0.1 against ``SimVehicle`` (the whole
@@ -51,6 +52,7 @@ ROWS = [
     ("line_max_ff_m", "line, pos+vel+acc: distance from line max", "m"),
     ("lag_pos_s", "line, positions only: lag (best shift)", "s"),
     ("line_rms_pos_m", "line, positions only: distance from line RMS", "m"),
+    ("corner_max_m", "blended corner, 1.5 m/s: distance from path near the corner, max", "m"),
     ("liftoff_jump_m", "liftoff: height estimate jump", "m"),
     ("liftoff_settle_s", "liftoff: back within 0.2 m of the truth after", "s"),
     ("low_hover_max_m", "hover at 1 m: height error max (60 s)", "m"),
@@ -257,7 +259,7 @@ def main() -> int:
     profiles = [p for p in args.profiles.split(",") if p]
     started = time.monotonic()
     legs = map1_legs_ned()
-    model = {p: cal.summary(SimConfig.profile(p), range(args.seeds), map1_legs_ned=legs) for p in profiles}
+    model = {p: cal.summary(SimConfig.profile(p), range(args.seeds), corner=True, map1_legs_ned=legs) for p in profiles}
     out = [table(model, f"On the vehicle model: mean (min-max) over seeds 0-{args.seeds - 1}")]
     print(out[-1], "\n", flush=True)
     if args.link:

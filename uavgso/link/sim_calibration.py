@@ -15,6 +15,8 @@ Figures (all from the position the vehicle reports, sampled at 50 Hz):
 * lag: the time shift of the reference that best explains the flown track (least RMS distance between the
   reported position at ``t`` and the reference at ``t - lag``); time error: the distance from the reference
   at the same time (RMS, max, while the reference moves); line distance: from the straight line (RMS, max);
+* corner: a blended 90-degree corner at 1.5 m/s (10 m legs, 3 m up, the project's blend trajectory through
+  the corner point): the largest distance of the track from the planned path within 3 m of the corner;
 * liftoff (to 3 m, with the position bias turned off to see the jump apart from it): the height
   estimate's jump (largest distance from the true height in the 10 s after liftoff), and how long after
   liftoff it is back within 0.2 m of the true height for good; low hover:
@@ -58,6 +60,7 @@ SITL_FIGURES: dict[str, dict[str, tuple[float, float] | None]] = {
         "line_rms_ff_m": (0.36, 0.48), "line_max_ff_m": (0.72, 0.99),
         "lag_pos_s": (1.25, 1.35),
         "liftoff_jump_m": (1.5, 1.5), "liftoff_settle_s": (8.0, 8.0), "low_hover_max_m": (1.0, 1.0),
+        "corner_max_m": (0.55, 0.55),
     },
     "ardupilot-sitl": {
         # the Map 1 flight (rest-to-rest quintic legs, 1.5 m/s, 1 m/s^2); no hover or lag measured
@@ -279,7 +282,42 @@ def liftoff_figures(config: SimConfig, seed: int) -> dict[str, float]:
     return out
 
 
-def run_experiments(config: SimConfig, seed: int = 0, *, liftoff: bool = True,
+def corner_reference() -> tuple[Reference, float, FloatArray, FloatArray]:
+    """The blended corner (NED): reference, duration, the planned path densely sampled, the corner point."""
+    from ..geometry import World
+    from ..spec import VehicleSpec
+    from ..trajectory import plan_trajectory
+
+    enu = np.array([[0.0, 0.0, HOVER_ALT_M], [10.0, 0.0, HOVER_ALT_M], [10.0, 10.0, HOVER_ALT_M]])
+    world = World((), (), (), np.array([-5.0, -5.0, 0.0]), np.array([15.0, 15.0, 6.0]), 0.0)
+    vehicle = VehicleSpec(cruise_speed_m_s=1.5, max_speed_m_s=1.5, max_accel_m_s2=2.0)
+    traj = plan_trajectory(enu, world, vehicle, mode="blend")
+
+    def ned(a: FloatArray) -> FloatArray:
+        return np.stack([a[:, 1], a[:, 0], -a[:, 2]], axis=1)
+
+    def ref(t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        return ned(traj.evaluate(t, 0)), ned(traj.evaluate(t, 1)), ned(traj.evaluate(t, 2))
+
+    dense = ned(traj.evaluate(np.linspace(0.0, traj.duration_s, 4000), 0))
+    return ref, traj.duration_s, dense, ned(enu[1:2])[0]
+
+
+def corner_figures(flown: Flown, dense: FloatArray, corner: FloatArray) -> dict[str, float]:
+    sel = (flown.t >= 0) & (np.linalg.norm(flown.est - corner, axis=1) < 3.0)
+    p = flown.est[sel]
+    a, d = dense[:-1], np.diff(dense, axis=0)
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    dist = np.full(len(p), np.inf)
+    for i in range(0, len(p), 64):
+        rel = p[i:i + 64, None, :] - a[None]
+        s = np.clip(np.einsum("mij,ij->mi", rel, d) / dd, 0.0, 1.0)
+        gap = rel - s[..., None] * d[None]
+        dist[i:i + 64] = np.sqrt(np.einsum("mij,mij->mi", gap, gap).min(axis=1))
+    return {"corner_max_m": float(dist.max())}
+
+
+def run_experiments(config: SimConfig, seed: int = 0, *, liftoff: bool = True, corner: bool = False,
                     map1_legs_ned: Sequence[Sequence[float]] | None = None) -> dict[str, float]:
     """Every figure of one profile for one seed (``map1_legs_ned``: also fly these rest-to-rest legs at
     1.5 m/s and 1 m/s^2, as the ArduPilot SITL flight of Map 1 did)."""
@@ -292,6 +330,9 @@ def run_experiments(config: SimConfig, seed: int = 0, *, liftoff: bool = True,
                                 "pos"))
     if liftoff:
         figures.update(liftoff_figures(config, seed))
+    if corner:
+        ref, duration, dense, point = corner_reference()
+        figures.update(corner_figures(fly(config, ref, duration + 3.0, seed=seed), dense, point))
     if map1_legs_ned is not None:
         ref, duration = legs(map1_legs_ned, 1.5, 1.0)
         figures.update(path_figures(fly(config, ref, duration + 1.0, seed=seed, warmup_s=10.0), map1_legs_ned,
