@@ -17,8 +17,8 @@ A point mass in local NED, stepped in vehicle time (:class:`Multicopter`). Every
 Each bias is a first-order Gauss-Markov process per axis (exponential autocorrelation, time constant
 ``tau``, standard deviation ``sigma``), smoothed by a first-order low-pass (``drift_smooth_s``: an
 estimator's error drifts, it does not jitter), sampled on a fixed 10 ms grid of vehicle time from a
-``numpy.random.Generator``: the same seed gives the same drift at the same vehicle time, whatever the
-wall clock does. The velocity bias's innovations grow with horizontal speed (``1 + drift_speed_gain_s_m *
+``numpy.random.Generator``: the same seed draws the same innovations at the same vehicle time, whatever
+the wall clock does. The velocity bias's innovations grow with horizontal speed (``1 + drift_speed_gain_s_m *
 |v|``: the line flights wandered about twice as far as the hover) and, vertically, near the ground (``1 +
 drift_ground_gain * exp(-(h / drift_ground_height_m)^2)``: PX4's height estimate wanders +-1 m at 1 m); the
 bias follows them within its time constant. At liftoff the height estimate jumps (60-100 % of
