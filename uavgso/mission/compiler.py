@@ -123,8 +123,12 @@ def compile_mission(waypoints_enu: ArrayLike, spec: MissionSpec, *, autopilot: s
     return MissionPlan(mission=mission, home=home, autopilot=profile.name, metadata=metadata)
 
 
-def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: float = 0.0) -> tuple[MissionItem, ...]:
+def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: float = 0.0,
+                  include_enu: ArrayLike | None = None) -> tuple[MissionItem, ...]:
     """The map bounds' x/y rectangle, grown by ``margin_m``, as one 4-vertex inclusion polygon.
+
+    ``include_enu`` (N, 3): points the rectangle is first widened to contain (e.g. where the vehicle
+    takes off, when that is outside the map).
 
     Items: cmd NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 = 4 (vertex count), frame GLOBAL_INT (no
     altitude), mission_type FENCE, current=1 on the first vertex and autocontinue 0 (what MAVSDK's QGC
@@ -136,6 +140,11 @@ def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: 
     if not math.isfinite(margin_m) or margin_m < 0:
         raise UsageError(f"fence margin must be a finite number >= 0, got {margin_m}")
     (x0, y0, _), (x1, y1, _) = spec.bounds.min, spec.bounds.max
+    if include_enu is not None:
+        extra = np.atleast_2d(np.asarray(include_enu, dtype=np.float64))
+        if len(extra):
+            x0, y0 = min(x0, float(extra[:, 0].min())), min(y0, float(extra[:, 1].min()))
+            x1, y1 = max(x1, float(extra[:, 0].max())), max(y1, float(extra[:, 1].max()))
     x0, y0, x1, y1 = x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m
     corners = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
     lat, lon, _ = enu_to_geodetic(corners, spec.home)
@@ -163,3 +172,97 @@ def compile_plan(waypoints_enu: ArrayLike, spec: MissionSpec, autopilot: str | N
     metadata = {**plan.metadata, "fence_alt_max_m": float(spec.bounds.max[2]),
                 "fence_alt_max_param": profile.fence_alt_max_param}
     return replace(plan, fence=compile_fence(spec, plan.autopilot), metadata=metadata)
+
+
+# ---------------------------------------------------------------------------------------------- flights
+
+#: The flight fence extends this far beyond the map (and the launch point): a start or goal on the map's
+#: edge must not put the vehicle on the fence line, where its position noise alone would breach it.
+FLIGHT_FENCE_MARGIN_M = 2.0
+#: Waypoints closer than this to the previous one are dropped from a flight path (duplicates).
+_SAME_POINT_M = 0.02
+
+
+def _turn_deg(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    u, v = b - a, c - b
+    nu, nv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
+    if nu < 1e-9 or nv < 1e-9:
+        return 0.0
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(u, v)) / (nu * nv)))))
+
+
+def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, *, yaw_deg: float = 0.0,
+                        speed_m_s: float | None = None, ground_amsl_m: float | None = None) -> MissionPlan:
+    """The mission ``uavgso fly --mode auto`` flies: ``path_enu`` (K, 3) from the launch point on the
+    ground ([0], z = 0) up to the takeoff point ([1], straight above it) and on through the lead-in and the
+    planned waypoints to the goal ([-1]).
+
+    Unlike :func:`compile_plan` (the form for export and upload) it is built for the autopilot's own
+    navigation, with the choices of :mod:`uavgso.mission.navigation`: NAV_TAKEOFF where the vehicle stands
+    (PX4 would otherwise fly diagonally at low height to a takeoff point elsewhere); DO_CHANGE_SPEED to
+    ``speed_m_s`` (at most the mission's cruise speed); a NAV_WAYPOINT with a hold at every point from the
+    takeoff point on, so every corner is a stop and the flown track stays on the straight legs (the takeoff
+    point itself lets the climb settle before the first leg); a fixed yaw where the autopilot honours it;
+    the mission's end; every item in the form the autopilot stores, so that the read-back is identical;
+    and a fence around the map and the launch point, ``FLIGHT_FENCE_MARGIN_M`` wider. Where the autopilot
+    flies AMSL altitudes better (PX4), ``ground_amsl_m`` (the vehicle's altitude estimate where it stands)
+    is plan height 0 and positional items carry AMSL altitudes.
+    """
+    from .navigation import navigation_for
+
+    profile = profile_for(autopilot)
+    nav = navigation_for(profile.name)
+    pts = _checked_waypoints(path_enu)
+    if len(pts) < 2:
+        raise UsageError("a flight path needs the launch point and at least one waypoint")
+    keep = [0] + [i for i in range(1, len(pts)) if np.linalg.norm(pts[i] - pts[i - 1]) > _SAME_POINT_M]
+    pts = pts[keep]
+    vehicle = spec.vehicle
+    speed = vehicle.cruise_speed_m_s if speed_m_s is None else min(float(speed_m_s), vehicle.cruise_speed_m_s)
+    if not speed > 0:
+        raise UsageError(f"flight speed must be > 0 m/s, got {speed}")
+    lat, lon, alt = enu_to_geodetic(pts, spec.home)
+    takeoff_alt = max(float(alt[1]), MIN_TAKEOFF_ALT_M)
+    items: list[MissionItem] = [
+        _positional(0, MavCmd.NAV_TAKEOFF, float(lat[0]), float(lon[0]), takeoff_alt, p4=math.nan),
+        MissionItem(seq=0, frame=MavFrame.MISSION, command=MavCmd.DO_CHANGE_SPEED,
+                    param1=SPEED_TYPE_GROUNDSPEED, param2=speed, param3=-1.0, param4=0.0),
+    ]
+    holds: list[bool] = []
+    for k in range(1, len(pts)):
+        last = k == len(pts) - 1
+        turning = last or k == 1 or _turn_deg(pts[k - 1], pts[k], pts[k + 1]) > 1.0
+        p1, p2, p3, p4 = nav.waypoint_params(yaw_deg)
+        if not turning:
+            p1 = 0.0
+        holds.append(turning)
+        items.append(_positional(0, MavCmd.NAV_WAYPOINT, float(lat[k]), float(lon[k]), float(alt[k]),
+                                 p1=p1, p2=p2, p3=p3, p4=p4))
+    items.append(_end_item(spec, (float(lat[-1]), float(lon[-1]), float(alt[-1]))))
+    items[0] = replace(items[0], current=1)
+    if nav.absolute_altitudes:
+        if ground_amsl_m is None or not math.isfinite(ground_amsl_m):
+            raise UsageError(f"a {profile.name} flight mission needs the vehicle's ground altitude (AMSL)")
+        items = [replace(item, frame=MavFrame.GLOBAL_INT, z=float(ground_amsl_m) + float(item.z))
+                 if item.frame == MavFrame.GLOBAL_RELATIVE_ALT_INT else item for item in items]
+    items = [nav.stored_form(item) for item in items]
+    home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)
+    mission = tuple(nav.stored_form(item) for item in profile.with_home_item(renumber(items), home))
+    if len(mission) > profile.max_mission_items:
+        raise UsageError(f"mission has {len(mission)} items, more than {profile.name} accepts "
+                         f"({profile.max_mission_items}); simplify the path")
+    metadata: dict[str, object] = {
+        "takeoff_alt_m": takeoff_alt, "cruise_speed_m_s": speed, "end": spec.mission.end,
+        "waypoints": len(pts) - 1, "hold_s": nav.waypoint_params(yaw_deg)[0], "holds": sum(holds),
+        "acceptance_radius_m": nav.acceptance_m, "acceptance_param": nav.acceptance_param,
+        "yaw_deg": yaw_deg if nav.fixed_yaw else None, "flight_path_enu": pts.tolist(),
+        "altitudes": f"AMSL, plan height 0 at {ground_amsl_m:.2f} m" if nav.absolute_altitudes
+        else "relative to home",
+    }
+    fence: tuple[MissionItem, ...] = ()
+    if spec.mission.fence:
+        fence = tuple(nav.stored_form(item) for item in
+                      compile_fence(spec, profile.name, margin_m=FLIGHT_FENCE_MARGIN_M, include_enu=pts[:1]))
+        metadata.update({"fence_alt_max_m": float(spec.bounds.max[2]),
+                         "fence_alt_max_param": profile.fence_alt_max_param})
+    return MissionPlan(mission=mission, fence=fence, home=home, autopilot=profile.name, metadata=metadata)
