@@ -1,4 +1,5 @@
-"""``uavgso fly``: fly a planned trajectory offboard (PX4 OFFBOARD / ArduPilot GUIDED) and report how well.
+"""``uavgso fly``: fly a planned trajectory offboard (PX4 OFFBOARD / ArduPilot GUIDED), or as an AUTO mission
+(``--mode auto``), and report how well.
 
 The plan comes from the mission YAML (planned now, as ``uavgso plan`` would), or from a saved
 ``uavgso plan --json`` result given with ``--plan-json`` (its waypoints; the trajectory through them is
@@ -6,6 +7,11 @@ rebuilt deterministically from the mission's vehicle limits). Progress goes to s
 stdout. Exit codes: 0 flown, 2 usage, 3 no heartbeat, 4 link failure, 6 planning failed, 7 the flight
 was aborted (link lost, vehicle left offboard, goal not reached: the vehicle was commanded to hold),
 130 Ctrl-C (after commanding hold and stopping the stream).
+
+``--mode auto`` compiles the plan into a mission for the autopilot's own navigation, uploads and verifies
+it, arms, and follows the mission to its end (:mod:`uavgso.offboard.auto_flight`); both modes watch the
+vehicle against the corridor (``--corridor-m``, else the mission's ``flight.corridor_m``, else its
+``safety_margin_m``) and hold it, exit 7, when it leaves the corridor or enters an inflated obstacle.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-from ..errors import UsageError
+from ..errors import FlightError, UsageError
 from .link_cmds import CONNECTION_HELP
 from .plan import add_planner_options, planner_overrides
 from .status_line import StatusLine
@@ -36,6 +42,8 @@ EXAMPLES = """examples:
   uavgso fly missions/map1.yaml --plan-json plan.json --connection udpout:127.0.0.1:14555 --arm --backend mavsdk
   uavgso fake-autopilot --connection udpin:127.0.0.1:14555 --sim --speedup 5 --at-start missions/map1.yaml &
   uavgso fly missions/map1.yaml --connection udpout:127.0.0.1:14555 --arm --speedup 5
+  uavgso fly missions/flight/map1.yaml --mode auto --connection udpin:127.0.0.1:14550             # PX4 SITL, AUTO
+  uavgso fly missions/flight/map2.yaml --mode auto --connection tcp:127.0.0.1:5760 --speedup 4     # ArduPilot SPEEDUP=4
 """
 
 
@@ -63,12 +71,17 @@ class FlightProgress:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the fly command."""
-    p = subparsers.add_parser("fly", help="fly a planned trajectory offboard and report the tracking error",
-                              description="Plan MISSION (or load --plan-json), stream its trajectory as local NED "
-                                          "position+velocity setpoints (PX4 OFFBOARD, ArduPilot GUIDED), then "
-                                          "command hold and report tracking error and clearance.",
+    p = subparsers.add_parser("fly", help="fly a plan offboard or as an AUTO mission and report how well",
+                              description="Plan MISSION (or load --plan-json) and fly it: offboard (default), "
+                                          "streaming its trajectory as local NED position+velocity setpoints "
+                                          "(PX4 OFFBOARD, ArduPilot GUIDED), then command hold; or with --mode "
+                                          "auto as a mission the autopilot flies itself (PX4 Mission, ArduPilot "
+                                          "AUTO). Both report tracking or deviation and clearance.",
                               epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("mission", help="mission YAML file (the world, home and vehicle limits)")
+    p.add_argument("--mode", choices=("offboard", "auto"), default="offboard",
+                   help="offboard: stream the trajectory as setpoints (default); auto: upload it as a mission, "
+                        "arm and fly it in AUTO (PX4 Mission, ArduPilot AUTO) from the ground")
     p.add_argument("--plan-json", metavar="FILE", help="fly the waypoints of a saved 'uavgso plan --json' result "
                                                        "instead of planning again")
     add_planner_options(p)
@@ -79,10 +92,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="the autopilot's kind (default: detected)")
     p.add_argument("--rate-hz", type=float, default=20.0, metavar="HZ",
                    help="setpoints per second of vehicle time (default 20; PX4 needs > 2)")
-    p.add_argument("--arm", action="store_true", help="arm and take off to the start's height first")
+    p.add_argument("--arm", action="store_true", help="arm and take off to the start's height first (offboard; "
+                                                      "--mode auto always arms and takes off with the mission)")
     p.add_argument("--accel", action="store_true", help="send acceleration feed-forward too")
     p.add_argument("--yaw", default="path", metavar="path|DEG",
-                   help="yaw along the path (default) or fixed, in degrees from north (clockwise)")
+                   help="yaw along the path (default) or fixed, in degrees from north (clockwise); --mode auto "
+                        "always flies a fixed heading (DEG, north for 'path')")
     p.add_argument("--origin", choices=("auto", "global", "here", "identity"), default="auto",
                    help="how the plan's home maps to the vehicle's local frame: auto (GPS_GLOBAL_ORIGIN + "
                         "HOME_POSITION, else here), global (those, or fail), here (the vehicle stands below the "
@@ -96,6 +111,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="abort (hold) after this long without heartbeat or position (default 1.5)")
     p.add_argument("--max-lead-in-m", type=float, default=5.0, metavar="M",
                    help="longest straight lead-in from the vehicle to the plan's start (default 5)")
+    p.add_argument("--corridor-m", type=float, metavar="M",
+                   help="hold the vehicle and fail (exit 7) when it strays more than M metres from the planned path "
+                        "(default: the mission's flight.corridor_m, else its safety_margin_m)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (pymavlink backend)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=run_fly)
@@ -185,9 +203,21 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
                          max_lead_in_m=args.max_lead_in_m)
 
 
+def corridor_bound(args: argparse.Namespace, spec: Any) -> float:
+    """The corridor half-width a flight is watched against: --corridor-m, else the mission's."""
+    bound = spec.corridor_m if args.corridor_m is None else float(args.corridor_m)
+    if not (bound > 0 and bound < float("inf")):
+        source = "--corridor-m" if args.corridor_m is not None else "the mission's corridor (flight.corridor_m or " \
+                                                                   "safety_margin_m)"
+        raise UsageError(f"{source} must be a positive number of metres, got {bound:g}")
+    return bound
+
+
 def run_fly(args: argparse.Namespace) -> int:
     from ..offboard.flight import OffboardFlight
 
+    if args.mode == "auto":
+        return run_fly_auto(args)
     spec, world, trajectory = load_flight_plan(args)
     options = flight_options(args, spec.vehicle.acceptance_radius_m)
     backend = make_backend(args)
@@ -217,4 +247,77 @@ def run_fly(args: argparse.Namespace) -> int:
     else:
         for line in report.lines():
             print(line)
+    return 0
+
+
+def run_fly_auto(args: argparse.Namespace) -> int:
+    """``fly --mode auto``: plan, compile for the autopilot's navigation, upload + verify, arm, fly, report."""
+    from ..link.address import parse_address
+    from ..link.connection import Connection
+    from ..link.signing import load_signing_key
+    from ..offboard.auto_flight import AutoFlight, AutoOptions
+    from ..offboard.mission_flight import MissionAborted
+    from ..offboard.pymavlink_backend import PymavlinkBackend
+
+    if args.backend != "pymavlink":
+        raise UsageError("--mode auto flies through the pymavlink backend only (leave out --backend mavsdk)")
+    if args.timeout_s <= 0:
+        raise UsageError(f"--timeout-s must be positive, got {args.timeout_s:g}")
+    if not args.link_timeout_s > 0:
+        raise UsageError(f"--link-timeout-s must be positive, got {args.link_timeout_s:g}")
+    yaw = 0.0
+    if args.yaw != "path":
+        try:
+            yaw = float(args.yaw)
+        except ValueError:
+            raise UsageError(f"--yaw must be 'path' or a number of degrees, got {args.yaw!r}") from None
+    from ..spec import load_mission
+
+    address = parse_address(args.connection, baud=args.baud)
+    corridor = corridor_bound(args, load_mission(args.mission))  # before planning: a usage error is quick
+    spec, _world, trajectory = load_flight_plan(args)
+    options = AutoOptions(corridor_m=corridor, time_scale=args.speedup,
+                          link_timeout_s=args.link_timeout_s, max_lead_in_m=args.max_lead_in_m, yaw_deg=yaw)
+    key = load_signing_key(args.signing_key) if args.signing_key else None
+    conn = Connection(address, heartbeat_timeout_s=args.timeout_s, autopilot=args.autopilot, signing_key=key)
+    backend = PymavlinkBackend(conn)
+    status = StatusLine(sys.stderr)
+
+    def stage(text: str) -> None:
+        status.clear()
+        print(f"fly: {text}", file=sys.stderr, flush=True)
+
+    planned = trajectory.report.min_clearance_m if trajectory.report is not None else None
+    backend.open()
+    try:
+        stage(f"connected to {backend.autopilot} on {args.connection}; corridor {options.corridor_m:g} m, "
+              f"safety margin {spec.safety_margin_m:g} m")
+        flight = AutoFlight(backend, spec, trajectory.waypoints, options, planned_min_clearance_m=planned,
+                            on_stage=stage, on_progress=lambda text: status.show(f"auto: {text}"))
+        try:
+            report = flight.run()
+        except MissionAborted as exc:
+            status.clear()
+            partial = getattr(exc, "auto_report", None)
+            if partial is not None and args.json:
+                print(json.dumps({**partial.to_json(), "error": str(exc)}))
+            raise
+        except KeyboardInterrupt:
+            status.clear()
+            if backend.status().armed:
+                backend.hold(urgent=True).wait(1.0)
+            print("uavgso: interrupted: the vehicle was commanded to hold", file=sys.stderr)
+            return 130
+        finally:
+            status.clear()
+    finally:
+        backend.close()
+    if args.json:
+        print(json.dumps(report.to_json()))
+    else:
+        for line in report.lines():
+            print(line)
+    if report.track_points_in_obstacles:  # the watch holds at the first one; this catches the last samples
+        raise FlightError(f"the flown track entered an obstacle inflated by the safety margin "
+                          f"({report.track_points_in_obstacles} positions)")
     return 0
