@@ -4,6 +4,11 @@ The flight's own report is built from what its link heard; tests and benchmarks 
 recorder, which shares nothing with the flight but the vehicle. It asks for the position stream itself
 (ArduPilot streams nothing until asked) and maps each fix to the plan's ENU frame (latitude/longitude
 around the plan's home, height = ``relative_alt``, above the vehicle's home).
+
+``height="ground"`` measures heights from ``alt`` (AMSL) instead, above the median altitude of the first
+fixes (``ground_fixes``, taken while the vehicle still stands where it will take off): PX4's
+``relative_alt`` is ``alt`` minus a home altitude that PX4 (main of July 2025, on the SIH) moves by up to
+1.5 m in flight, so it jumps while ``alt`` and the local position stay smooth.
 """
 
 from __future__ import annotations
@@ -42,11 +47,16 @@ class RecordedTrack:
 class TrackRecorder:
     """Record GLOBAL_POSITION_INT from ``conn`` (not yet opened) at ``rate_hz`` until :meth:`stop`."""
 
-    def __init__(self, conn: Connection, home: Home, rate_hz: float = 10.0) -> None:
+    def __init__(self, conn: Connection, home: Home, rate_hz: float = 10.0, *, height: str = "relative",
+                 ground_fixes: int = 10) -> None:
+        if height not in ("relative", "ground"):
+            raise ValueError(f"height must be 'relative' or 'ground', got {height!r}")
         self.conn = conn
         self.home = home
         self.rate_hz = rate_hz
-        self._rows: list[tuple[float, int, int, int]] = []
+        self.height = height
+        self.ground_fixes = ground_fixes
+        self._rows: list[tuple[float, int, int, int, int]] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -63,18 +73,21 @@ class TrackRecorder:
             while not self._stop.is_set():
                 msg = sub.get(0.2)
                 if msg is not None:
-                    self._rows.append((time.monotonic(), msg.lat, msg.lon, msg.relative_alt))
+                    self._rows.append((time.monotonic(), msg.lat, msg.lon, msg.relative_alt, msg.alt))
                 elif time.monotonic() - asked > 2.0:  # a lost request, or a vehicle that reset its streams
                     self.conn.request_stream(GLOBAL_POSITION_INT, self.rate_hz)
                     asked = time.monotonic()
 
     def track(self) -> RecordedTrack:
         """What was recorded so far."""
-        rows = np.array(self._rows, dtype=np.float64).reshape(-1, 4)
+        rows = np.array(self._rows, dtype=np.float64).reshape(-1, 5)
         if not len(rows):
             return RecordedTrack(np.zeros(0), np.zeros((0, 3)))
         enu = geodetic_to_enu(rows[:, 1] / 1e7, rows[:, 2] / 1e7, rows[:, 3] / 1e3, self.home)
-        enu[:, 2] = rows[:, 3] / 1e3
+        if self.height == "ground":
+            enu[:, 2] = (rows[:, 4] - float(np.median(rows[:self.ground_fixes, 4]))) / 1e3
+        else:
+            enu[:, 2] = rows[:, 3] / 1e3
         return RecordedTrack(rows[:, 0], enu)
 
     def stop(self) -> RecordedTrack:
