@@ -332,12 +332,23 @@ class AutoFlight:
         return pts
 
     def upload(self) -> None:
-        from ..link.transfer import upload_plan
+        """The fence, then the mission, then both read back and compared. This order matters on PX4: it
+        checks a new mission against the fence it holds (an earlier mission's fence fails it: "Geofence
+        violation for waypoint 5", arming refused), and a fence uploaded after the mission left the mission
+        unusable in one run (arming refused, then armed in Mission mode without taking off)."""
+        from ..link.transfer import upload, verify_list
+        from ..mission.items import MissionType
 
         assert self.plan is not None
-        report = upload_plan(self.backend.connection, self.plan)
+        conn = self.backend.connection
+        started = time.monotonic()
+        lists = [(MissionType.FENCE, self.plan.fence), (MissionType.MISSION, self.plan.mission)]
+        for kind, items in lists:  # an empty fence too: an old one must not stay behind
+            upload(conn, items, kind)
+        for kind, items in lists:
+            verify_list(conn, items, kind)
         self._stage(f"uploaded {len(self.plan.mission)} mission and {len(self.plan.fence)} fence items, "
-                    f"read back identical ({report.elapsed_s:.1f} s)")
+                    f"read back identical ({time.monotonic() - started:.1f} s)")
 
     def _on_armed(self) -> None:
         if not navigation_for(self.backend.autopilot).absolute_altitudes:
@@ -395,9 +406,12 @@ class AutoFlight:
         clearance = float(self.world.clearance(enu).min()) if len(enu) else math.nan
         inside = int(self.world.inside_inflated(enu).sum()) if len(enu) else 0
         goal = mission.goal_reached_wall_s
+        stamps = [p.vehicle_s for p in mission.positions if p.vehicle_s is not None]
+        # the vehicle's own clock where its positions carry it (a SITL's speed-up need not be exact)
+        duration = stamps[-1] - stamps[0] if len(stamps) > 1 and stamps[-1] > stamps[0] else mission.vehicle_s
         return AutoFlightReport(
             autopilot=self.backend.autopilot, outcome=mission.outcome, items_passed=len(mission.reached),
-            items_total=len(mission.expected), duration_s=mission.vehicle_s, wall_s=mission.wall_s,
+            items_total=len(mission.expected), duration_s=duration, wall_s=mission.wall_s,
             time_scale=self.options.time_scale,
             deviation_max_m=float(dev.max()) if len(dev) else math.nan,
             deviation_rms_m=float(np.sqrt(np.mean(dev ** 2))) if len(dev) else math.nan,

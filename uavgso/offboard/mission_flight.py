@@ -126,11 +126,13 @@ class _Progress:
 
 
 def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: float = 1.0, timeout_s: float = 600.0,
-                link_timeout_s: float = 1.5, command_timeout_s: float = 5.0, hold_timeout_s: float = 3.0,
+                stall_s: float = 120.0, link_timeout_s: float = 1.5, command_timeout_s: float = 5.0,
+                hold_timeout_s: float = 3.0,
                 on_progress: Callable[[int, int], None] | None = None, watch: WatchFn | None = None,
                 on_armed: Callable[[], None] | None = None) -> MissionFlightReport:
-    """Fly ``plan`` (already uploaded) in AUTO; ``timeout_s`` is in vehicle seconds. FlightError on failure,
-    MissionAborted when ``watch`` stopped the flight (after a confirmed hold).
+    """Fly ``plan`` (already uploaded) in AUTO; ``timeout_s`` (the whole flight) and ``stall_s`` (no item
+    passed for that long: the vehicle is held) are vehicle seconds. FlightError on failure, MissionAborted
+    when ``watch`` stopped the flight (after a confirmed hold).
 
     ``on_armed`` runs once the vehicle is armed (before ArduPilot's mission start), e.g. to read its home,
     which both autopilots reset at arming.
@@ -161,6 +163,7 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
 
     conn.request_stream(MSG_MISSION_CURRENT, 2.0)
     with conn.subscribe("MISSION_ITEM_REACHED", "MISSION_CURRENT") as sub:
+        backend.drain_positions()  # the flight's track starts here, on the ground
         status = backend.status()
         if autopilot == "px4":
             wait(backend.set_mode("mission"), "switch to AUTO.MISSION")
@@ -185,6 +188,7 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
         goal_wall = float("inf")
         last_stream_ask = started
         shown = 0
+        last_progress = started
         while True:
             msg = sub.get(0.02)
             while msg is not None:
@@ -198,9 +202,10 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
             if goal_wall == float("inf") and progress.passed(goal_seq):
                 goal_wall = time.monotonic()
             done = len(progress.passed_list())
-            if on_progress is not None and done != shown:
-                shown = done
-                on_progress(done, len(expected))
+            if done != shown:
+                shown, last_progress = done, time.monotonic()
+                if on_progress is not None:
+                    on_progress(done, len(expected))
             fresh = backend.drain_positions()
             positions.extend(fresh)
             status = backend.status()
@@ -232,9 +237,14 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
             if now - last_stream_ask > 5.0:  # a lost request, or a vehicle that reset its streams
                 conn.request_stream(MSG_MISSION_CURRENT, 2.0)
                 last_stream_ask = now
-            if now > deadline:
-                raise FlightError(f"the mission did not finish within {timeout_s:g} s: "
-                                  f"{done}/{len(expected)} items passed, mode {status.mode}")
+            stalled = not progress.passed(goal_seq) and (now - last_progress) * time_scale > stall_s
+            if now > deadline or stalled:
+                why = (f"the mission made no progress for {stall_s:g} s" if stalled else
+                       f"the mission did not finish within {timeout_s:g} s")
+                confirmed, mode = _hold(backend, hold_timeout_s) if status.armed else (False, status.mode)
+                ending = f"; the vehicle was commanded to hold and is in {mode}" if confirmed else ""
+                raise MissionAborted(f"{why}: {done}/{len(expected)} items passed, mode {status.mode}{ending}",
+                                     report(why, started, goal_wall, False, confirmed))
     rep = report("completed", started, goal_wall, landed)
     hold = modes.mode_for_role(autopilot, "hold").name
     log.debug("mission flown in %.1f s wall; the %s mode would hold", rep.wall_s, hold)
