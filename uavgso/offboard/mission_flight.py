@@ -41,6 +41,7 @@ _NAV_COMMANDS = frozenset({MavCmd.NAV_TAKEOFF, MavCmd.NAV_WAYPOINT, MavCmd.NAV_L
                            MavCmd.NAV_LAND})
 _ENDS_ON_GROUND = frozenset({MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.NAV_LAND})
 MSG_MISSION_CURRENT = 42
+ARM_RETRY_S = 15.0  # wall seconds a temporarily rejected arming is retried
 #: Modes a mission may pass through by its own items, besides the mission mode (PX4 runs RTL and LAND
 #: items in their own modes and loiters once the list is done; ArduPilot runs them inside AUTO).
 _MISSION_MODES = {"px4": frozenset({"AUTO.MISSION", "AUTO.RTL", "AUTO.LAND", "AUTO.LOITER"}),
@@ -154,6 +155,18 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
         if not command.wait(command_timeout_s):
             raise FlightError(f"could not {what}: {command.error}")
 
+    def arm() -> None:
+        """Arm; a TEMPORARILY_REJECTED (PX4 right after boot: "Resolve system health failures first") is
+        retried for ``ARM_RETRY_S``, as MAVLink means it."""
+        deadline = time.monotonic() + ARM_RETRY_S
+        while True:
+            command = backend.arm()
+            if command.wait(command_timeout_s):
+                return
+            if "TEMPORARILY_REJECTED" not in (command.error or "") or time.monotonic() > deadline:
+                raise FlightError(f"could not arm: {command.error}")
+            time.sleep(1.0)
+
     def report(outcome: str, started: float, goal_wall: float, landed: bool, hold_confirmed: bool = False
                ) -> MissionFlightReport:
         now = time.monotonic()
@@ -168,14 +181,14 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
         if autopilot == "px4":
             wait(backend.set_mode("mission"), "switch to AUTO.MISSION")
             if not status.armed:
-                wait(backend.arm(), "arm")
+                arm()
             if on_armed is not None:
                 on_armed()
         else:
             if not status.armed:
                 if status.mode != "GUIDED":
                     wait(backend.set_mode("offboard"), "switch to GUIDED for arming")
-                wait(backend.arm(), "arm")
+                arm()
             if on_armed is not None:
                 on_armed()
             wait(backend.set_mode("mission"), "switch to AUTO")
