@@ -5,7 +5,8 @@ MAVSDK 4), with a steady scheduler, a link watchdog and a safe stop; and flying 
 Modules: ``modes`` (flight-mode numbers), ``frames`` (plan ENU <-> vehicle local NED), ``setpoints``
 (sampling), ``scheduler`` (the monotonic-clock rate keeper), ``backend`` (the interface), the two
 backends, ``streamer`` (the offboard sequence and its safety rules), ``report`` (tracking error and
-clearance), ``flight`` (plan + backend -> report, as the CLI uses it), ``mission_flight`` (AUTO),
-``figure`` (planned vs flown tracks) and ``testing`` (helpers for tests and benchmarks).
+clearance), ``flight`` (plan + backend -> report, as the CLI uses it), ``mission_flight`` (flying an
+uploaded mission in AUTO, watched), ``auto_flight`` (plan -> flight path, compiled mission, corridor watch
+and report: ``fly --mode auto``), ``corridor`` (the safety corridor), ``figure`` (planned vs flown tracks) and ``testing`` (helpers for tests and benchmarks).
 Nothing here imports pymavlink or mavsdk at package import.
 """

@@ -336,7 +336,8 @@ class AutoFlight:
         checks a new mission against the fence it holds (an earlier mission's fence fails it: "Geofence
         violation for waypoint 5", arming refused), and a fence uploaded after the mission left the mission
         unusable in one run (arming refused, then armed in Mission mode without taking off)."""
-        from ..link.transfer import upload, verify_list
+        from ..link.transfer import set_current, upload, verify_list
+        from ..mission.profiles import profile_for
         from ..mission.items import MissionType
 
         assert self.plan is not None
@@ -347,6 +348,10 @@ class AutoFlight:
             upload(conn, items, kind)
         for kind, items in lists:
             verify_list(conn, items, kind)
+        if not profile_for(self.plan.autopilot).home_item_at_seq0:
+            # PX4 starts a mission where its current item points; after an interrupted flight that need not be
+            # the takeoff (ArduPilot's MISSION_START names the first item itself)
+            set_current(conn, 0)
         self._stage(f"uploaded {len(self.plan.mission)} mission and {len(self.plan.fence)} fence items, "
                     f"read back identical ({time.monotonic() - started:.1f} s)")
 

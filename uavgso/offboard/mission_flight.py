@@ -109,6 +109,7 @@ class _Progress:
         self.expected = expected
         self.reached: list[int] = []
         self.highest = -1  # highest seq reached or made current after one was reached
+        self.current = -1
 
     def on_reached(self, seq: int) -> None:
         if seq not in self.reached:
@@ -117,6 +118,7 @@ class _Progress:
 
     def on_current(self, seq: int) -> None:
         # an item is behind us once a later one is current (the first current item is passed by nothing)
+        self.current = seq
         self.highest = max(self.highest, seq - 1)
 
     def passed(self, seq: int) -> bool:
@@ -210,6 +212,8 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
                     progress.on_reached(int(msg.seq))
                     log.info("mission item %d reached", msg.seq)
                 elif kind == "MISSION_CURRENT":
+                    if int(msg.seq) != progress.current:
+                        log.info("mission item %d current", msg.seq)
                     progress.on_current(int(msg.seq))
                 msg = sub.get(0.0)
             if goal_wall == float("inf") and progress.passed(goal_seq):
