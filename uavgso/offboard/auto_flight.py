@@ -52,8 +52,7 @@ StageFn = Callable[[str], None]
 
 #: Within this horizontal distance of the start's ground point the vehicle takes off straight to the start.
 _AT_START_M = 0.05
-#: Height above the map's ceiling the RTL column checks reach (nothing in the map is higher).
-_LANDED_M = 0.3
+MAV_CMD_DO_SET_HOME = 179
 
 
 @dataclass(frozen=True, slots=True)
@@ -308,9 +307,12 @@ class AutoFlight:
         if status.armed:
             raise FlightError("the vehicle is armed: --mode auto takes off from the ground with the mission's "
                               "takeoff item; land and disarm it first")
+        absolute = navigation_for(self.backend.autopilot).absolute_altitudes
+        if absolute:
+            self._set_home_here()
         self.frame = self._read_frame()
         self._ground_amsl_m = self._origin_alt_m - float(here[2])  # the vehicle's own altitude estimate there
-        if navigation_for(self.backend.autopilot).absolute_altitudes:
+        if absolute:
             self.frame = self._read_frame(self._ground_amsl_m)
         launch = self.frame.ned_to_enu(here)[0]
         if abs(float(launch[2])) > 1.0:
@@ -323,6 +325,17 @@ class AutoFlight:
                                         ground_amsl_m=self._ground_amsl_m)
         self.corridor = Corridor(self._corridor_polyline(), self.options.corridor_m, self.world)
         return self.plan
+
+    def _set_home_here(self) -> None:
+        """MAV_CMD_DO_SET_HOME at the current position, as arming will do. PX4 rejects a mission whose takeoff
+        is below its home ("Takeoff altitude below home altitude"), and its home is still where it last armed,
+        while its altitude estimate on the ground drifts (1.1 m after three SIH flights)."""
+        command = self.backend.command("set home here", MAV_CMD_DO_SET_HOME, 1.0)
+        if not command.wait(self.options.command_timeout_s):
+            if "UNSUPPORTED" in (command.error or ""):  # then arming sets it; a rejection is caught after upload
+                log.warning("the vehicle does not support MAV_CMD_DO_SET_HOME: %s", command.error)
+                return
+            raise FlightError(f"could not set home where the vehicle stands: {command.error}")
 
     def _corridor_polyline(self) -> FloatArray:
         assert self.path is not None
@@ -344,10 +357,14 @@ class AutoFlight:
         conn = self.backend.connection
         started = time.monotonic()
         lists = [(MissionType.FENCE, self.plan.fence), (MissionType.MISSION, self.plan.mission)]
+        mark = conn.statustext_count()
         for kind, items in lists:  # an empty fence too: an old one must not stay behind
             upload(conn, items, kind)
         for kind, items in lists:
             verify_list(conn, items, kind)
+        rejected = [t for t in conn.statustexts_since(mark) if "rejected" in t.lower() or "check failed" in t.lower()]
+        if rejected:  # PX4 accepts the upload, then refuses to fly it
+            raise FlightError(f"the vehicle rejected the mission: {'; '.join(rejected)}")
         if not profile_for(self.plan.autopilot).home_item_at_seq0:
             # PX4 starts a mission where its current item points; after an interrupted flight that need not be
             # the takeoff (ArduPilot's MISSION_START names the first item itself)
