@@ -105,12 +105,21 @@ def test_flight_mission_takes_off_where_the_vehicle_stands_and_stops_at_every_co
     takeoff, speed, *waypoints, end = items
     assert takeoff.command == MavCmd.NAV_TAKEOFF and takeoff.current == 1
     assert speed.command == MavCmd.DO_CHANGE_SPEED and speed.param2 == map1_flight.vehicle.cruise_speed_m_s
-    assert [w.command for w in waypoints] == [MavCmd.NAV_WAYPOINT] * (len(path.points) - 1)
+    extra = plan.metadata["approach_stops"]
+    assert [w.command for w in waypoints] == [MavCmd.NAV_WAYPOINT] * (len(path.points) - 1 + extra)
+    legs = np.linalg.norm(np.diff(path.points[1:], axis=0), axis=1)
+    assert extra == (int((legs > 1.5).sum()) if autopilot == "px4" else 0)  # PX4: a stop 1 m short of corners
     assert end.command == MavCmd.NAV_RETURN_TO_LAUNCH
     assert all(w.param1 >= 1.0 for w in waypoints)  # a stop at every corner (the takeoff point included)
     lat0, lon0 = waypoints[0].x, waypoints[0].y
     assert (takeoff.x, takeoff.y) == (lat0, lon0)  # the takeoff point is straight above the launch point
     if autopilot == "px4":
+        from uavgso.geo import geodetic_to_enu
+
+        enu = geodetic_to_enu(np.array([w.x for w in waypoints]) / 1e7, np.array([w.y for w in waypoints]) / 1e7,
+                              np.array([w.z for w in waypoints]) - 488.4, map1_flight.home)
+        enu[:, 2] = np.array([w.z for w in waypoints]) - 488.4
+        assert polyline_distance(enu, path.points).max() < 0.02  # the extra stops lie on the legs
         assert all(w.frame == MavFrame.GLOBAL_INT for w in [takeoff, *waypoints])  # AMSL: PX4 moves its home
         assert takeoff.z == pytest.approx(488.4 + 1.0) and waypoints[-1].z == pytest.approx(488.4 + 3.0)
         assert all(w.param2 == nav.acceptance_m and w.param4 == 0.0 for w in waypoints)  # radius, fixed yaw

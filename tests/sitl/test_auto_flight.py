@@ -74,8 +74,9 @@ def wait_ready(address: str, timeout_s: float = READY_TIMEOUT_S) -> None:
 
 def fly(sitl, mission: Path, capsys, *more: str) -> tuple[int, str, str]:
     speedup = getattr(sitl, "speedup", 1.0)
+    # --max-lead-in-m: the vehicle starts where the previous flight's RTL landed it, about 1 m from home on PX4
     code = main(["fly", str(mission), "--mode", "auto", "--connection", sitl.gcs, "--speedup", f"{speedup:g}",
-                 "--json", *more])
+                 "--max-lead-in-m", "8", "--json", *more])
     out, err = capsys.readouterr()
     return code, out, err
 

@@ -202,7 +202,9 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
     (PX4 would otherwise fly diagonally at low height to a takeoff point elsewhere); DO_CHANGE_SPEED to
     ``speed_m_s`` (at most the mission's cruise speed); a NAV_WAYPOINT with a hold at every point from the
     takeoff point on, so every corner is a stop and the flown track stays on the straight legs (the takeoff
-    point itself lets the climb settle before the first leg); a fixed yaw where the autopilot honours it;
+    point itself lets the climb settle before the first leg), and where the autopilot overshoots its stops
+    (PX4: climbs at 3 m/s) a second stop ``approach_stop_m`` before each corner on the leg into it, so that
+    the overshoot stays on the leg and the corner is reached slowly; a fixed yaw where it is honoured;
     the mission's end; every item in the form the autopilot stores, so that the read-back is identical;
     and a fence around the map and the launch point, ``FLIGHT_FENCE_MARGIN_M`` wider. Where the autopilot
     flies AMSL altitudes better (PX4), ``ground_amsl_m`` (the vehicle's altitude estimate where it stands)
@@ -229,10 +231,20 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
                     param1=SPEED_TYPE_GROUNDSPEED, param2=speed, param3=-1.0, param4=0.0),
     ]
     holds: list[bool] = []
+    approaches = 0
     for k in range(1, len(pts)):
         last = k == len(pts) - 1
         turning = last or k == 1 or _turn_deg(pts[k - 1], pts[k], pts[k + 1]) > 1.0
         p1, p2, p3, p4 = nav.waypoint_params(yaw_deg)
+        leg = pts[k] - pts[k - 1]
+        length = float(np.linalg.norm(leg))
+        if turning and k > 1 and nav.approach_stop_m and length > nav.approach_stop_m + 0.5:
+            # a stop short of the corner: the overshoot of a fast leg stays on the leg, and the last metre is slow
+            a = pts[k] - leg / length * nav.approach_stop_m
+            la, lo, al = enu_to_geodetic(a[None, :], spec.home)
+            items.append(_positional(0, MavCmd.NAV_WAYPOINT, float(la[0]), float(lo[0]), float(al[0]),
+                                     p1=p1, p2=p2, p3=p3, p4=p4))
+            approaches += 1
         if not turning:
             p1 = 0.0
         holds.append(turning)
@@ -254,6 +266,7 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
     metadata: dict[str, object] = {
         "takeoff_alt_m": takeoff_alt, "cruise_speed_m_s": speed, "end": spec.mission.end,
         "waypoints": len(pts) - 1, "hold_s": nav.waypoint_params(yaw_deg)[0], "holds": sum(holds),
+        "approach_stops": approaches,
         "acceptance_radius_m": nav.acceptance_m, "acceptance_param": nav.acceptance_param,
         "yaw_deg": yaw_deg if nav.fixed_yaw else None, "flight_path_enu": pts.tolist(),
         "altitudes": f"AMSL, plan height 0 at {ground_amsl_m:.2f} m" if nav.absolute_altitudes

@@ -16,7 +16,9 @@ PX4 (multicopter, Mission mode)
   * NAV_TAKEOFF climbs where the vehicle stands to the item's altitude and then heads for the item's
     latitude/longitude: a takeoff item away from the vehicle is a diagonal flight at low height.
   * DO_CHANGE_SPEED param2 sets the horizontal cruise speed (``MPC_XY_CRUISE``, 5 m/s by default) for
-    the rest of the mission; vertical speeds stay ``MPC_Z_V_AUTO_UP/DN``.
+    the rest of the mission, whatever its speed type (param1): vertical speeds stay ``MPC_Z_V_AUTO_UP/DN``
+    (3 and 1.5 m/s). Stopping from a 3 m/s climb the SIH quad overshot the waypoint by 0.5-0.85 m; a stop
+    1 m before the end of each leg keeps that overshoot on the leg and makes the last metre slow.
   * A launch point outside the uploaded geofence is a breach at takeoff (``GF_ACTION``, Hold by default).
   * MISSION_ITEM_REACHED can be skipped for an item that completes in the same cycle as the next one (the
     goal waypoint before RTL): progress is also taken from MISSION_CURRENT.
@@ -79,6 +81,7 @@ class WaypointNavigation:
     rtl_altitude_param: str
     rtl_altitude_scale: float  # parameter units per metre
     absolute_altitudes: bool  # AMSL altitudes (MAV_FRAME_GLOBAL_INT) instead of relative ones
+    approach_stop_m: float | None  # a stop this far before each corner on a longer leg (None: none)
 
     def waypoint_params(self, yaw_deg: float) -> tuple[float, float, float, float]:
         """param1..4 of a NAV_WAYPOINT at a turning point."""
@@ -106,12 +109,12 @@ PX4_NAVIGATION = WaypointNavigation(
     autopilot="px4", hold_s=1.0, acceptance_m=0.3, acceptance_param="NAV_ACC_RAD",
     vertical_acceptance_param="NAV_MC_ALT_RAD", fixed_yaw=True, whole_second_holds=False,
     takeoff_climbs_in_place=False, rtl_altitude_param="RTL_RETURN_ALT", rtl_altitude_scale=1.0,
-    absolute_altitudes=True)
+    absolute_altitudes=True, approach_stop_m=1.0)
 ARDUPILOT_NAVIGATION = WaypointNavigation(
     autopilot="ardupilot", hold_s=1.0, acceptance_m=None, acceptance_param="WPNAV_RADIUS",
     vertical_acceptance_param=None, fixed_yaw=False, whole_second_holds=True,
     takeoff_climbs_in_place=True, rtl_altitude_param="RTL_ALT", rtl_altitude_scale=100.0,
-    absolute_altitudes=False)
+    absolute_altitudes=False, approach_stop_m=None)
 
 NAVIGATION = {n.autopilot: n for n in (PX4_NAVIGATION, ARDUPILOT_NAVIGATION)}
 
