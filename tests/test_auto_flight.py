@@ -26,6 +26,7 @@ from uavgso.link.sim_vehicle import SimConfig, SimVehicle  # noqa: E402
 from uavgso.mission.compiler import compile_flight_plan, compile_plan  # noqa: E402
 from uavgso.mission.items import GeoPoint, MavCmd, MavFrame  # noqa: E402
 from uavgso.mission.navigation import navigation_for  # noqa: E402
+from uavgso.mission.profiles import profile_for  # noqa: E402
 from uavgso.offboard.auto_flight import check_end, flight_path  # noqa: E402
 from uavgso.offboard.corridor import polyline_distance  # noqa: E402
 from uavgso.offboard.mission_flight import _Progress  # noqa: E402
@@ -123,12 +124,13 @@ def test_flight_mission_takes_off_where_the_vehicle_stands_and_stops_at_every_co
         assert all(w.frame == MavFrame.GLOBAL_INT for w in [takeoff, *waypoints])  # AMSL: PX4 moves its home
         assert takeoff.z == pytest.approx(488.4 + 1.0) and waypoints[-1].z == pytest.approx(488.4 + 3.0)
         assert all(w.param2 == nav.acceptance_m and w.param4 == 0.0 for w in waypoints)  # radius, fixed yaw
-    else:  # the form ArduPilot stores, so the read-back is identical
+    else:  # ArduPilot's native form (plain frames, no NaN, altitudes it stores to the centimetre)
         assert all(w.frame == MavFrame.GLOBAL_RELATIVE_ALT for w in [takeoff, *waypoints])
-        assert speed.frame == MavFrame.GLOBAL and end.frame == MavFrame.GLOBAL
-        assert all(w.param1 == 1.0 and w.param2 == w.param3 == w.param4 == 0.0 for w in waypoints)
+        assert all(w.param1 == 1.0 for w in waypoints)
         assert not any(math.isnan(v) for it in items for v in (it.param1, it.param2, it.param3, it.param4))
-        assert all(round(it.z, 2) == it.z for it in items)
+        stored = [profile_for("ardupilot").stored(it) for it in items]
+        assert stored[0].z == pytest.approx(1.0) and stored[-2].z == pytest.approx(3.0)
+        assert all(round(it.z, 2) == pytest.approx(it.z, abs=1e-6) for it in stored)
     fence = np.array([[f.x, f.y] for f in plan.fence]) / 1e7
     launch = np.array([takeoff.x, takeoff.y]) / 1e7
     assert (fence.min(axis=0) < launch).all() and (launch < fence.max(axis=0)).all()

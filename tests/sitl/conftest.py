@@ -51,6 +51,7 @@ class Sitl:
     home: GeoPoint
     workdir: Path
     pid: int
+    speedup: float = 1.0  # ArduPilot's SPEEDUP: its clock runs this much faster than wall time
 
 
 def bundles_dir() -> Path:
@@ -98,8 +99,9 @@ def sitl_folder(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Pat
     return folder
 
 
-def _env(kind: str, folder: Path) -> dict[str, str]:
-    env = dict(os.environ, **{OWN_BUILD[kind]: str(folder)}, UAVGSO_SITL_LOCK_WAIT_S=str(int(LOCK_WAIT_S)))
+def _env(kind: str, folder: Path, speedup: float = 1.0) -> dict[str, str]:
+    env = dict(os.environ, **{OWN_BUILD[kind]: str(folder)}, UAVGSO_SITL_LOCK_WAIT_S=str(int(LOCK_WAIT_S)),
+               SPEEDUP=f"{speedup:g}")
     if kind == "px4":
         env.update(PX4_HOME_LAT=str(HOME.lat_deg), PX4_HOME_LON=str(HOME.lon_deg), PX4_HOME_ALT=str(HOME.alt_m))
     else:
@@ -160,15 +162,16 @@ def _stop(kind: str, folder: Path, workdir: Path, proc: subprocess.Popen[str]) -
             pass
 
 
-def _autopilot(kind: str, folder: Path, workdir: Path) -> Iterator[Sitl]:
+def _autopilot(kind: str, folder: Path, workdir: Path, speedup: float = 1.0) -> Iterator[Sitl]:
     args = [str(SCRIPT), kind, "start", *(["-w"] if kind == "ardupilot" else []), str(workdir)]
-    proc = subprocess.Popen(args, env=_env(kind, folder), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(args, env=_env(kind, folder, speedup), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
     try:
         pid = _wait_until_up(kind, proc, workdir)
         if kind == "px4":
             yield Sitl(kind, "udpin:127.0.0.1:14550", "udpin:127.0.0.1:14540", HOME, workdir, pid)
         else:
-            yield Sitl(kind, "tcp:127.0.0.1:5760", "tcp:127.0.0.1:5762", HOME, workdir, pid)
+            yield Sitl(kind, "tcp:127.0.0.1:5760", "tcp:127.0.0.1:5762", HOME, workdir, pid, speedup)
     finally:
         _stop(kind, folder, workdir, proc)
 
@@ -185,6 +188,14 @@ def ardupilot_sitl(sitl_folder: Callable[[str], Path], tmp_path_factory: pytest.
     """A fresh ArduCopter (EEPROM wiped) for this module (tcp:127.0.0.1:5760), yielded as soon as it listens."""
     _skip_unless_available("ardupilot")
     yield from _autopilot("ardupilot", sitl_folder("ardupilot"), tmp_path_factory.mktemp("ardupilot-work"))
+
+
+@pytest.fixture(scope="module")
+def ardupilot_sitl_4x(sitl_folder: Callable[[str], Path], tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sitl]:
+    """As ``ardupilot_sitl``, its clock 4 times faster than wall time (AUTO missions flew the same tracks
+    at 4x as at 1x: docs/auto-flight.md)."""
+    _skip_unless_available("ardupilot")
+    yield from _autopilot("ardupilot", sitl_folder("ardupilot"), tmp_path_factory.mktemp("ardupilot-work"), 4.0)
 
 
 @pytest.fixture(scope="session")

@@ -32,15 +32,15 @@ def px4(px4_sitl):
 
 
 @pytest.fixture(scope="module")
-def ardupilot(ardupilot_sitl):
-    return ready(ardupilot_sitl)
+def ardupilot(ardupilot_sitl_4x):
+    return ready(ardupilot_sitl_4x)
 
 
 def fly_auto(sitl, name: str, *args: str) -> Flight:  # noqa: ANN001
     # --max-lead-in-m: the vehicle stands where the previous flight's RTL landed it, up to ~1.5 m from home
     try:
         return fly(sitl.connection, sitl.second, FLIGHT_MISSIONS / f"{name}.yaml", "--mode", "auto",
-                   "--max-lead-in-m", "8", *args)
+                   "--max-lead-in-m", "8", "--speedup", f"{sitl.speedup:g}", *args)
     finally:
         return_home(sitl.connection)
 
