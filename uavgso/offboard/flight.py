@@ -48,6 +48,8 @@ _LEAD_IN_MIN_M = 0.05
 _POSITION_SLACK_M = 0.2
 _LEAD_IN_ROOM_M = 1.5  # a lead-in planned around obstacles may use this much room around the vehicle
 _TAKEOFF_TOLERANCE_M = 0.3  # height (m) and speed (m/s) within which the takeoff counts as settled
+_TAKEOFF_TRANSIENT_S = 8.0  # after this long (vehicle time) a steady height near the target will do...
+_TAKEOFF_MISS_M = 1.5  # ...if it is within this of the target
 
 StageFn = Callable[[str], None]
 
@@ -181,28 +183,45 @@ class OffboardFlight:
             self._home_amsl_m = home.alt_m if home is not None else None
         above_home, amsl = self._takeoff_altitudes(frame, target)
         self._wait(backend.takeoff(above_home, amsl), f"take off to {target:.1f} m")
-        scale = self.options.stream.time_scale
-        deadline = time.monotonic() + self.options.takeoff_timeout_s / scale
-        settled_since: float | None = None
+        z = self._settle_after_takeoff(frame, target)
+        self._stage(f"took off to {z:.2f} m (asked for {target:.1f} m)")
+        return frame
+
+    def _settle_after_takeoff(self, frame: LocalFrame, target: float) -> float:
+        """Wait until the height has stayed put for ``takeoff_settle_s``; returns it.
+
+        A real vehicle's height estimate jumps right after liftoff (PX4 SIH: 1.5 m, back within ~8 s), so
+        only a height that stays put counts. Within the first ``_TAKEOFF_TRANSIENT_S`` it must also be the
+        target; after that any steady height off the ground within ``_TAKEOFF_MISS_M`` of it will do (an
+        autopilot that aims at its home, which can sit a metre off the ground it stood on: the lead-in then
+        flies from there).
+        """
+        opts, scale = self.options, self.options.stream.time_scale
+        started = time.monotonic()
+        deadline = started + opts.takeoff_timeout_s / scale
+        since: float | None = None
+        reference = math.nan
         while True:
-            status = backend.status()
+            status = self.backend.status()
             if status.position is not None:
                 z = float(frame.ned_to_enu(status.position.position_ned_m)[0, 2])
                 speed = float(np.linalg.norm(status.position.velocity_ned_m_s))
-                # A real vehicle's height estimate jumps right after liftoff (PX4 SIH: 1.5 m, back within
-                # ~8 s): only a height that stays put counts as reached.
-                if abs(z - target) < _TAKEOFF_TOLERANCE_M and speed < _TAKEOFF_TOLERANCE_M:
-                    settled_since = time.monotonic() if settled_since is None else settled_since
-                    if (time.monotonic() - settled_since) * scale >= self.options.takeoff_settle_s:
-                        break
+                late = (time.monotonic() - started) * scale >= _TAKEOFF_TRANSIENT_S
+                aim = reference if since is not None else z
+                steady = abs(z - aim) < _TAKEOFF_TOLERANCE_M and speed < _TAKEOFF_TOLERANCE_M
+                on_target = abs(z - target) < _TAKEOFF_TOLERANCE_M or (
+                    late and abs(z - target) < _TAKEOFF_MISS_M and z > 0.5 * target)
+                if steady and on_target:
+                    if since is None:
+                        since, reference = time.monotonic(), z
+                    elif (time.monotonic() - since) * scale >= opts.takeoff_settle_s:
+                        return z
                 else:
-                    settled_since = None
+                    since = None
             if time.monotonic() > deadline:
                 raise FlightError(f"the vehicle did not reach the takeoff height {target:.1f} m within "
-                                  f"{self.options.takeoff_timeout_s:g} s")
+                                  f"{opts.takeoff_timeout_s:g} s")
             time.sleep(0.01)
-        self._stage(f"took off to {target:.1f} m")
-        return frame
 
     def _hold_now(self) -> None:
         """Ctrl-C before streaming (e.g. during takeoff): command hold, briefly waiting for the answer."""
