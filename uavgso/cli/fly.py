@@ -224,6 +224,22 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
                          trajectory_mode=args.trajectory)
 
 
+def print_report(report: Any, safety_margin_m: float, as_json: bool) -> int:
+    """Print a flight report (offboard or AUTO); exit 7 if it was unsafe (the watch holds at the first
+    stray position, so this catches only what came after it), else 0."""
+    if as_json:
+        print(json.dumps(report.to_json()))
+    else:
+        for line in report.lines():
+            print(line)
+    if not report.safe:
+        print(f"uavgso: error: unsafe flight: {report.track_points_in_obstacles} track points inside obstacles "
+              f"inflated by {safety_margin_m:g} m, deviation up to {report.max_deviation_m:.2f} m "
+              f"(corridor {report.corridor_m:g} m)", file=sys.stderr)
+        return 7
+    return 0
+
+
 def corridor_bound(args: argparse.Namespace, spec: Any) -> float:
     """The corridor half-width a flight is watched against: --corridor-m, else the mission's."""
     bound = spec.corridor_m if args.corridor_m is None else float(args.corridor_m)
@@ -263,17 +279,7 @@ def run_fly(args: argparse.Namespace) -> int:
             progress.done()
     finally:
         backend.close()
-    if args.json:
-        print(json.dumps(report.to_json()))
-    else:
-        for line in report.lines():
-            print(line)
-    if not report.safe:
-        print(f"uavgso: error: unsafe flight: {report.track_points_in_obstacles} track points inside obstacles "
-              f"inflated by {spec.safety_margin_m:g} m, deviation up to {report.max_deviation_m:.2f} m "
-              f"(corridor {report.corridor_m:g} m)", file=sys.stderr)
-        return 7
-    return 0
+    return print_report(report, spec.safety_margin_m, args.json)
 
 
 def run_fly_auto(args: argparse.Namespace) -> int:
@@ -338,14 +344,4 @@ def run_fly_auto(args: argparse.Namespace) -> int:
             status.clear()
     finally:
         backend.close()
-    if args.json:
-        print(json.dumps(report.to_json()))
-    else:
-        for line in report.lines():
-            print(line)
-    if not report.safe:  # the watch holds at the first stray position; this catches the last samples
-        print(f"uavgso: error: unsafe flight: {report.track_points_in_obstacles} track points inside obstacles "
-              f"inflated by {spec.safety_margin_m:g} m, deviation up to {report.max_deviation_m:.2f} m "
-              f"(corridor {report.corridor_m:g} m)", file=sys.stderr)
-        return 7
-    return 0
+    return print_report(report, spec.safety_margin_m, args.json)

@@ -84,6 +84,16 @@ def _end_item(spec: MissionSpec, goal: tuple[float, float, float]) -> MissionIte
     raise UsageError(f"unknown mission end {end!r} (expected rtl, land or loiter)")
 
 
+def _mission_list(items: list[MissionItem], home: GeoPoint, profile: AutopilotProfile) -> tuple[MissionItem, ...]:
+    """The items numbered, with the autopilot's home item if it has one, in its native form; refused if
+    they cannot fit."""
+    mission = tuple(profile.native(item) for item in profile.with_home_item(renumber(items), home))
+    if len(mission) > profile.max_mission_items:
+        raise UsageError(f"mission has {len(mission)} items, more than {profile.name} accepts "
+                         f"({profile.max_mission_items}); simplify the path")
+    return mission
+
+
 def compile_mission(waypoints_enu: ArrayLike, spec: MissionSpec, *, autopilot: str | None = None) -> MissionPlan:
     """Compile the planner's waypoints ((K, 3) ENU metres, [0] = start, [-1] = goal) to a mission.
 
@@ -114,10 +124,7 @@ def compile_mission(waypoints_enu: ArrayLike, spec: MissionSpec, *, autopilot: s
     items[0] = replace(items[0], current=1)
 
     home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)
-    mission = tuple(profile.native(item) for item in profile.with_home_item(renumber(items), home))
-    if len(mission) > profile.max_mission_items:
-        raise UsageError(f"mission has {len(mission)} items, more than {profile.name} accepts "
-                         f"({profile.max_mission_items}); simplify the path")
+    mission = _mission_list(items, home, profile)
     metadata: dict[str, object] = {
         "takeoff_alt_m": takeoff_alt,
         "cruise_speed_m_s": vehicle.cruise_speed_m_s,
@@ -266,10 +273,7 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
         items = [replace(item, frame=MavFrame.GLOBAL_INT, z=float(ground_amsl_m) + float(item.z))
                  if item.frame == MavFrame.GLOBAL_RELATIVE_ALT_INT else item for item in items]
     home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)
-    mission = tuple(profile.native(item) for item in profile.with_home_item(renumber(items), home))
-    if len(mission) > profile.max_mission_items:
-        raise UsageError(f"mission has {len(mission)} items, more than {profile.name} accepts "
-                         f"({profile.max_mission_items}); simplify the path")
+    mission = _mission_list(items, home, profile)
     metadata: dict[str, object] = {
         "takeoff_alt_m": takeoff_alt, "cruise_speed_m_s": speed, "end": spec.mission.end,
         "waypoints": len(pts) - 1, "hold_s": nav.waypoint_params(yaw_deg)[0], "holds": sum(holds),

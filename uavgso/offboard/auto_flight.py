@@ -39,7 +39,7 @@ from ..mission.compiler import MIN_TAKEOFF_ALT_M, compile_flight_plan
 from ..mission.items import MissionPlan
 from ..mission.navigation import navigation_for
 from ..spec import MissionSpec
-from .backend import PositionSample
+from .backend import PositionSample, fresh_position
 from .corridor import Corridor, polyline_distance
 from .frames import LocalFrame, frame_from_vehicle
 from .mission_flight import MissionAborted, MissionFlightReport, fly_mission
@@ -279,15 +279,7 @@ class AutoFlight:
 
     # ------------------------------------------------------------------------------------ steps
     def _position(self, timeout_s: float) -> np.ndarray:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            status = self.backend.status()
-            if status.position is not None and time.monotonic() - status.position.wall_s < 1.0:
-                return np.asarray(status.position.position_ned_m, dtype=np.float64)
-            if time.monotonic() > deadline:
-                raise FlightError(f"no LOCAL_POSITION_NED from the vehicle within {timeout_s:g} s "
-                                  "(does it have a position estimate?)")
-            time.sleep(0.02)
+        return fresh_position(self.backend, timeout_s)
 
     def _read_frame(self, ground_down_m: float | None = None) -> LocalFrame:
         """The plan -> local NED mapping from GPS_GLOBAL_ORIGIN; plan height 0 at the vehicle's local D

@@ -15,6 +15,9 @@ import time
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+
+from ..errors import FlightError
 from ..mission.items import GeoPoint
 from .setpoints import Setpoint
 
@@ -136,3 +139,16 @@ class OffboardBackend(Protocol):
     def hold(self, urgent: bool = False) -> PendingCommand:
         """Command position hold (``urgent``: stop as fast as possible, e.g. ArduPilot BRAKE)."""
         ...
+
+
+def fresh_position(backend: OffboardBackend, timeout_s: float) -> np.ndarray:
+    """The vehicle's local NED position (m) once one less than a second old has come, or FlightError."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        status = backend.status()
+        if status.position is not None and time.monotonic() - status.position.wall_s < 1.0:
+            return np.asarray(status.position.position_ned_m, dtype=np.float64)
+        if time.monotonic() > deadline:
+            raise FlightError(f"no LOCAL_POSITION_NED from the vehicle within {timeout_s:g} s "
+                              "(does it have a position estimate?)")
+        time.sleep(0.02)

@@ -33,7 +33,7 @@ from ..geometry import World
 from ..mission.compiler import MIN_TAKEOFF_ALT_M
 from ..spec import MissionSpec
 from ..trajectory import Trajectory, plan_trajectory
-from .backend import OffboardBackend, PendingCommand, PositionSample
+from .backend import OffboardBackend, PendingCommand, PositionSample, fresh_position
 from .corridor import Corridor
 from .frames import LocalFrame, frame_from_here, frame_from_vehicle
 from .limits import VehicleLimits, flight_vehicle, read_limits
@@ -114,15 +114,7 @@ class OffboardFlight:
             raise FlightError(f"could not {what}: {command.error}")
 
     def _position(self, timeout_s: float) -> np.ndarray:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            status = self.backend.status()
-            if status.position is not None and time.monotonic() - status.position.wall_s < 1.0:
-                return np.asarray(status.position.position_ned_m, dtype=np.float64)
-            if time.monotonic() > deadline:
-                raise FlightError(f"no LOCAL_POSITION_NED from the vehicle within {timeout_s:g} s "
-                                  "(does it have a position estimate?)")
-            time.sleep(0.02)
+        return fresh_position(self.backend, timeout_s)
 
     def _ground_down_m(self, duration_s: float = 1.0) -> float:
         """The vehicle's local D on the ground, averaged over ``duration_s`` (its estimate jitters)."""
@@ -184,7 +176,7 @@ class OffboardFlight:
         above_home, amsl = self._takeoff_altitudes(frame, target)
         self._wait(backend.takeoff(above_home, amsl), f"take off to {target:.1f} m")
         z = self._settle_after_takeoff(frame, target)
-        self._stage(f"took off to {z:.2f} m (asked for {target:.1f} m)")
+        self._stage(f"took off to {target:.1f} m (steady at {z:.2f} m)")
         return frame
 
     def _settle_after_takeoff(self, frame: LocalFrame, target: float) -> float:
