@@ -1,14 +1,10 @@
 """Offboard flights on real PX4 SITL (SIH quad, OFFBOARD): Maps 1-3, both backends, and a too narrow corridor.
 
-PX4 SIH strays 0.4-0.8 m from the planned path (its own position estimate wanders 0.3-0.55 m from a fixed
-setpoint at hover), while Maps 1 and 3 leave room for at most 0.6 m beside a 0.1 m safety margin. So every
+PX4 SIH strays 0.5-0.8 m from the planned path (its own position estimate wanders 0.3-0.55 m from a fixed
+setpoint at hover), while Maps 1-3 leave room for at most 0.6 m beside a 0.1 m safety margin. So every
 flight must be *safe or stopped*: exit 0 with a safe report and a witness that agrees, or exit 7 after a
 confirmed hold, naming the corridor; never an unsafe track reported as a success. (Braking from the
 corridor's edge can still carry the vehicle into the margin: docs/benchmarks.md has the measurements.)
-
-Not here yet, known to fail on this PX4: the MAVSDK backend's takeoff (``Action.takeoff`` after
-``set_takeoff_altitude``) never settled at the requested height within 60 s, and the too-narrow-corridor
-flight after those had its hold unconfirmed; ArduPilot covers both (test_offboard_ardupilot.py).
 """
 
 from __future__ import annotations
@@ -21,7 +17,7 @@ from .flights import assert_completed_in_corridor, assert_held_on_leaving_the_co
 skip_module_without_autopilots()
 pytestmark = pytest.mark.sitl
 
-FLIGHTS = [(mission, "pymavlink") for mission in ("map1", "map2", "map3")]
+FLIGHTS = [(mission, backend) for mission in ("map1", "map2", "map3") for backend in ("pymavlink", "mavsdk")]
 
 
 @pytest.fixture(scope="module")
@@ -36,3 +32,9 @@ def test_offboard_flight_is_safe_or_stopped(px4, mission, backend):
         assert_held_on_leaving_the_corridor(flight)
     else:
         assert_completed_in_corridor(flight, spec, witness)
+
+
+def test_a_corridor_narrower_than_the_vehicle_ends_in_hold_and_exit_7(px4):
+    flight, _, witness = fly_and_check(px4, "map1", "pymavlink", "--corridor-m", "0.03")
+    assert_held_on_leaving_the_corridor(flight)
+    assert witness.inside == 0

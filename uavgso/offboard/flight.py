@@ -153,26 +153,44 @@ class OffboardFlight:
         above_home = amsl - self._home_amsl_m if self._home_amsl_m is not None else target_m
         return above_home, amsl
 
+    def _takeoff_height(self, launch_enu: np.ndarray) -> float:
+        """How high to climb where the vehicle stands: the start's height (or ``--takeoff-m``) if the column
+        above it is clear of the obstacles inflated by the planning margin, else the lowest takeoff (the
+        lead-in then goes around); FlightError if even that is not clear."""
+        asked = self.options.takeoff_height_m or max(float(self.spec.start[2]), MIN_TAKEOFF_ALT_M)
+        ground = np.array([launch_enu[0], launch_enu[1], 0.0])
+        world = _stretched(self.world, ground)
+        where = np.round(ground[:2], 2).tolist()
+        if not world.points_free(ground[None, :])[0]:
+            raise FlightError(f"the vehicle stands at {where}, inside an obstacle inflated by the planning margin "
+                              f"({self.world.margin:g} m): it cannot take off there safely")
+        for height in (asked, MIN_TAKEOFF_ALT_M):
+            top = np.array([ground[0], ground[1], height])
+            if world.segments_free(ground[None, :], top[None, :])[0]:
+                return height
+        raise FlightError(f"the vehicle at {where} cannot climb to {MIN_TAKEOFF_ALT_M:g} m there: the column above "
+                          "it is not clear of the inflated obstacles")
+
     def _arm_and_take_off(self, here_ned: np.ndarray) -> LocalFrame:
         backend = self.backend
         status = backend.status()
-        ground = None
-        if not status.armed:
-            ground = self._ground_down_m()  # disarmed: it stands on the ground, plan z = 0
+        if status.armed:
+            frame = self._frame(here_ned)
+            target = self._takeoff_height(frame.ned_to_enu(here_ned)[0])
+        else:
+            frame = self._frame(here_ned, self._ground_down_m())  # disarmed: on the ground, plan z = 0 there
+            target = self._takeoff_height(frame.ned_to_enu(here_ned)[0])  # before arming: refuse a blocked climb
             prepare = backend.prepare_to_arm(status.mode)
             if prepare is not None:
                 self._wait(prepare, "switch to a mode that can arm and take off")
             self._wait(backend.arm(), "arm")
             self._stage("armed")
-        frame = self._frame(here_ned, ground)
         height = float(frame.ned_to_enu(here_ned)[0, 2])
-        target = self.options.takeoff_height_m or max(float(self.spec.start[2]), MIN_TAKEOFF_ALT_M)
         if height > 0.3:
             self._stage(f"already airborne at {height:.1f} m: no takeoff")
             return frame
-        if self._home_amsl_m is None and backend.autopilot == "px4":
-            home = backend.geo(self.options.geo_timeout_s).home
-            self._home_amsl_m = home.alt_m if home is not None else None
+        home = backend.geo(self.options.geo_timeout_s).home  # home moves at arming
+        self._home_amsl_m = home.alt_m if home is not None else None
         above_home, amsl = self._takeoff_altitudes(frame, target)
         self._wait(backend.takeoff(above_home, amsl), f"take off to {target:.1f} m")
         z = self._settle_after_takeoff(frame, target)
@@ -193,10 +211,19 @@ class OffboardFlight:
         deadline = started + opts.takeoff_timeout_s / scale
         since: float | None = None
         reference = math.nan
+        here = self.backend.status().position
+        launch = frame.ned_to_enu(here.position_ned_m)[0] if here is not None else np.zeros(3)
+        safe_world = _stretched(World.from_spec(self.spec, margin=self.spec.safety_margin_m), launch)
         while True:
             status = self.backend.status()
             if status.position is not None:
-                z = float(frame.ned_to_enu(status.position.position_ned_m)[0, 2])
+                enu = frame.ned_to_enu(status.position.position_ned_m)
+                if safe_world.inside_inflated(enu)[0]:
+                    self._hold_now()
+                    raise FlightError(f"the vehicle entered an obstacle inflated by the {safe_world.margin:g} m "
+                                      f"safety margin during takeoff, at {np.round(enu[0], 2).tolist()}; "
+                                      "it was commanded to hold")
+                z = float(enu[0, 2])
                 speed = float(np.linalg.norm(status.position.velocity_ned_m_s))
                 late = (time.monotonic() - started) * scale >= _TAKEOFF_TRANSIENT_S
                 aim = reference if since is not None else z
