@@ -433,10 +433,3 @@ class AutoFlight:
             compiled=dict(self.plan.metadata), started_wall_s=mission.started_wall_s,
             goal_wall_s=goal if math.isfinite(goal) else None, ended_wall_s=mission.ended_wall_s,
             flown_enu=enu, path_enu=self.path.points)
-
-
-def navigation_summary(autopilot: str) -> str:
-    """One line: the compiled choices for ``autopilot`` (for logs)."""
-    nav = navigation_for(autopilot)
-    radius = f"{nav.acceptance_m:g} m" if nav.acceptance_m is not None else nav.acceptance_param
-    return f"{autopilot}: hold {nav.hold_s:g} s at corners, acceptance {radius}"
