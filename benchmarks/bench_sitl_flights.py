@@ -88,7 +88,7 @@ def main() -> int:
                             backend = mode.split("-", 1)[1]
                             flight = fly(connection if backend == "pymavlink" else mavsdk_url, witness, path,
                                          "--backend", backend)
-                        return_home(connection)
+                        return_home(connection, HOME)
                         print(row(kind, mission, mode, flight, witness_check(spec, flight.track, reference)), flush=True)
             finally:
                 stop(kind, workdir)

@@ -21,6 +21,7 @@ import numpy as np
 from uavgso.geometry import World
 from uavgso.link.connection import Connection
 from uavgso.link.recorder import RecordedTrack, TrackRecorder
+from uavgso.mission.items import GeoPoint
 from uavgso.offboard.corridor import polyline_distance
 from uavgso.offboard.pymavlink_backend import PymavlinkBackend
 from uavgso.pipeline import run_pipeline
@@ -115,13 +116,23 @@ def set_params(connection: str, values: dict[str, float], timeout_s: float = 10.
                 raise RuntimeError(f"the vehicle did not take the parameters {sorted(pending)}")
 
 
-def return_home(connection: str, timeout_s: float = 120.0) -> None:
-    """RTL and wait until the vehicle has landed and disarmed (it then stands at home for the next flight)."""
+def return_home(connection: str, home: GeoPoint | None = None, timeout_s: float = 120.0) -> None:
+    """RTL and wait until the vehicle has landed and disarmed (it then stands at home for the next flight).
+
+    With ``home`` (the SITL's start point), home is set there first (MAV_CMD_DO_SET_HOME), so RTL lands the
+    vehicle where the fixture started it: otherwise RTL returns to where the flight armed, and PX4 SIH's
+    drifting estimate walked it 0.5 m towards Map 2's first wall within four flights.
+    """
     backend = PymavlinkBackend(Connection(connection, source_system=253, heartbeat_timeout_s=30.0))
     backend.open()
     try:
         if not backend.status().armed:
             return
+        if home is not None:
+            now = backend.geo(3.0).home
+            alt = now.alt_m if now is not None else home.alt_m
+            if not backend.command("set home", 179, 0.0, 0.0, 0.0, 0.0, home.lat_deg, home.lon_deg, alt).wait(5.0):
+                raise RuntimeError("the vehicle refused MAV_CMD_DO_SET_HOME")
         if not backend.set_mode("rtl").wait(10.0):
             raise RuntimeError("the vehicle refused RTL")
         deadline = time.monotonic() + timeout_s
@@ -177,7 +188,7 @@ def fly_and_check(sitl, mission: str, backend: str, *args: str):  # noqa: ANN001
     try:
         flight = fly(connection, sitl.second, path, "--backend", backend, *args)
     finally:
-        return_home(sitl.connection)
+        return_home(sitl.connection, sitl.home)
     spec = load_mission(path)
     return flight, spec, witness_check(spec, flight.track, planned_path(spec))
 

@@ -42,7 +42,7 @@ def fly_auto(sitl, name: str, *args: str) -> Flight:  # noqa: ANN001
         return fly(sitl.connection, sitl.second, FLIGHT_MISSIONS / f"{name}.yaml", "--mode", "auto",
                    "--max-lead-in-m", "8", "--speedup", f"{sitl.speedup:g}", *args)
     finally:
-        return_home(sitl.connection)
+        return_home(sitl.connection, sitl.home)
 
 
 def assert_completed_in_corridor(flight: Flight, name: str) -> None:

@@ -41,6 +41,7 @@ from .setpoints import Setpoint, SetpointSeries
 log = logging.getLogger(__name__)
 
 _CLOCK_CHECK_MIN_WALL_S = 0.3  # the pre-stream lasts at least this long when the clock can be checked
+_HOLD_RETRY_S = 0.5  # a hold not accepted within this (wall seconds) is asked for again
 _CLOCK_TOLERANCE = 0.25  # relative mismatch between the vehicle's clock rate and time_scale that is refused
 
 
@@ -407,6 +408,13 @@ class OffboardStreamer:
         flight.stopped_wall_s = time.monotonic()
         flight.final_mode = self.backend.status().mode
 
+    def _command_hold(self, urgent: bool) -> PendingCommand | None:
+        try:
+            return self.backend.hold(urgent=urgent)
+        except Exception as exc:  # noqa: BLE001 - the stop sequence must go on whatever the backend raises
+            log.warning("could not command hold: %s", exc)
+            return None
+
     def _safe_stop(self, flight: StreamLog, scheduler: RateScheduler, *, urgent: bool) -> None:
         """Hold first (still streaming the last setpoint), then stop the stream; never raises."""
         if math.isnan(flight.mode_requested_wall_s):
@@ -414,17 +422,15 @@ class OffboardStreamer:
             return
         last = self._last_sent
         keep = Setpoint(last.position_ned_m, (0.0, 0.0, 0.0), None, last.yaw_deg) if last is not None else None
-        try:
-            request = self.backend.hold(urgent=urgent)
-        except Exception as exc:  # noqa: BLE001 - the stop sequence must go on whatever the backend raises
-            log.warning("could not command hold: %s", exc)
-            request = None
+        in_offboard = not math.isnan(flight.offboard_confirmed_wall_s)
+        request = self._command_hold(urgent)
+        retry_at = time.monotonic() + _HOLD_RETRY_S
         deadline = time.monotonic() + self.options.hold_timeout_s
         accepted = False
         try:
             # Keep streaming until the vehicle has accepted hold and its heartbeat shows it left offboard
             # (or the time is up): stopping the stream first would leave it in offboard without setpoints.
-            while request is not None and time.monotonic() < deadline:
+            while time.monotonic() < deadline:
                 scheduler.wait()
                 if keep is not None:
                     try:
@@ -432,12 +438,18 @@ class OffboardStreamer:
                     except Exception as exc:  # noqa: BLE001
                         log.warning("could not send the hold setpoint: %s", exc)
                         break
-                answer = request.poll()
-                if answer is False:
-                    log.warning("hold refused: %s", request.error)
-                    break
-                accepted = accepted or bool(answer)
                 mode = self.backend.status().mode
+                if in_offboard and mode and modes.is_holding(self.backend.autopilot, mode):
+                    accepted = True  # its heartbeat has gone from offboard to holding: the surest confirmation
+                    break
+                answer = request.poll() if request is not None else False
+                if answer is False and time.monotonic() >= retry_at:
+                    # refused or lost (PX4 right after the switch into offboard, whose DO_SET_MODE answer
+                    # can be taken for this one's): ask again
+                    log.warning("hold not accepted yet (%s); asking again", request.error if request else "not sent")
+                    request = self._command_hold(urgent)
+                    retry_at = time.monotonic() + _HOLD_RETRY_S
+                accepted = accepted or bool(answer)
                 if accepted and mode and not modes.is_offboard(self.backend.autopilot, mode):
                     break
         finally:
