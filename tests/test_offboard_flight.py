@@ -300,3 +300,25 @@ def test_abort_from_another_thread_stops_safely(map1_flight, planned):
     assert err.log.hold_confirmed and sim.mode == "AUTO.LOITER" and sim.modes[-1].reason == "DO_SET_MODE"
     report = flight.report(err.log)  # a partial report is still available
     assert report.outcome == "operator abort" and not report.reached_goal and report.tracking_samples > 0
+
+
+def test_mavsdk_backend_knows_an_armed_vehicle_is_armed_as_soon_as_it_is_open(map1_flight):
+    """The armed flag comes with MAVSDK's first callback, up to a heartbeat (1 s here) after connecting:
+    read before it, a flying vehicle looked disarmed ("the vehicle is not armed", exit 7)."""
+    fake, sim = sim_at_start(map1_flight, "px4", speedup=1.0)
+    with fake:
+        with Connection(f"udpout:127.0.0.1:{fake.port}", source_system=254) as conn:
+            conn.send("command_long", target_system=1, target_component=1, command=400, confirmation=0,
+                      param1=1.0, param2=0, param3=0, param4=0, param5=0, param6=0, param7=0)
+            deadline = time.monotonic() + 5.0
+            while not sim.armed and time.monotonic() < deadline:
+                time.sleep(0.01)
+        assert sim.armed
+        for _ in range(3):
+            backend = MavsdkBackend(f"udpout://127.0.0.1:{fake.port}", connect_timeout_s=5.0)
+            backend.open()
+            try:
+                status = backend.status()
+                assert status.armed and status.mode, status
+            finally:
+                backend.close()

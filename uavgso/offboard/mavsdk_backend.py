@@ -32,6 +32,7 @@ from .backend import PendingCommand, PositionSample, VehicleGeo, VehicleStatus
 from .setpoints import Setpoint
 
 log = logging.getLogger(__name__)
+_FIRST_STATE_S = 3.0  # the first armed and mode callbacks come with a heartbeat (>= 1 Hz)
 _CLOSE_WAIT_S = 3.0  # how long close() waits for commands still in flight (MAVSDK gives up after ~2 s)
 _sdk_log = logging.getLogger("mavsdk")
 
@@ -112,6 +113,7 @@ class MavsdkBackend:
         self._direct: Any = None
         self._mode = ""
         self._armed = False
+        self._armed_known, self._mode_known = threading.Event(), threading.Event()
         self._last_heard = 0.0
         self._latest: PositionSample | None = None
         self._new_positions: list[PositionSample] = []
@@ -168,6 +170,14 @@ class MavsdkBackend:
         self._telemetry.subscribe_position_velocity_ned(self._on_position)
         self._telemetry.subscribe_flight_mode(self._on_mode)
         self._telemetry.subscribe_armed(self._on_armed)
+        # The armed flag and the mode are False and "" until MAVSDK's first callbacks (the next heartbeat,
+        # up to a second away): deciding on them earlier said "not armed" of a flying vehicle.
+        deadline = time.monotonic() + _FIRST_STATE_S
+        while not (self._armed_known.is_set() and self._mode_known.is_set()):
+            if time.monotonic() > deadline:
+                self.close()
+                raise ConnectionTimeout(f"MAVSDK reported no armed state and flight mode of the vehicle on {self.url}")
+            time.sleep(0.01)
         log.info("MAVSDK connected to %s autopilot on %s", self.autopilot, self.url)
 
     def close(self) -> None:
@@ -202,10 +212,12 @@ class MavsdkBackend:
         with self._lock:
             self._mode = table.get(getattr(mode, "name", str(mode)), "")
             self._last_heard = time.monotonic()
+        self._mode_known.set()
 
     def _on_armed(self, armed: Any, _user_data: Any = None) -> None:
         with self._lock:
             self._armed = bool(armed)
+        self._armed_known.set()
 
     def status(self) -> VehicleStatus:
         with self._lock:
