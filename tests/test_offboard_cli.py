@@ -127,7 +127,9 @@ def test_unarmed_vehicle_without_arm_is_refused(capsys, map1_flight, plan_json):
     assert "not armed" in one_line_error(capsys.readouterr()[1])
 
 
-def test_ctrl_c_commands_hold_then_stops_the_stream(map1_flight, plan_json):
+@pytest.mark.parametrize("sig,code,said", [(signal.SIGINT, 130, "interrupted"),
+                                           (signal.SIGTERM, 143, "terminated (SIGTERM)")], ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_or_sigterm_commands_hold_then_stops_the_stream(map1_flight, plan_json, sig, code, said):
     fake, sim = sim_at_start(map1_flight, "px4")
     with fake:
         proc = subprocess.Popen([sys.executable, "-m", "uavgso", *fly_args(fake, "--plan-json", str(plan_json))],
@@ -137,7 +139,7 @@ def test_ctrl_c_commands_hold_then_stops_the_stream(map1_flight, plan_json):
             while not (sim.mode == "OFFBOARD" and len(sim.setpoints) > 120) and time.monotonic() < deadline:
                 time.sleep(0.005)
             assert sim.mode == "OFFBOARD"
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(sig)
             out, err = proc.communicate(timeout=30)
         finally:
             if proc.poll() is None:
@@ -146,8 +148,8 @@ def test_ctrl_c_commands_hold_then_stops_the_stream(map1_flight, plan_json):
         count_after = len(sim.setpoints)
         time.sleep(0.2)
         assert len(sim.setpoints) == count_after  # the stream has stopped
-    assert proc.returncode == 130, err
-    assert "uavgso: interrupted: the vehicle was commanded to hold" in err and "Traceback" not in err
+    assert proc.returncode == code, err
+    assert f"uavgso: {said}: the vehicle was commanded to hold" in err and "Traceback" not in err
     assert sim.mode == "AUTO.LOITER" and sim.modes[-1].reason == "DO_SET_MODE"  # commanded, not a failsafe
     assert sim.setpoints[-1].vehicle_s >= sim.modes[-1].vehicle_s - 0.05  # streamed until hold was in
 

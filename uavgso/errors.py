@@ -53,3 +53,12 @@ class FlightError(LinkError):
     """An offboard flight or AUTO mission was aborted (exit 7)."""
 
     exit_code = 7
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (systemd, ``docker stop``): handled exactly like Ctrl-C (a flight commands hold first), exit 143."""
+
+
+def interrupted_exit_code(exc: BaseException) -> int:
+    """143 after SIGTERM, 130 after Ctrl-C (the shell's 128 + signal number)."""
+    return 143 if isinstance(exc, Terminated) else 130

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-from ..errors import UsageError
+from ..errors import Terminated, UsageError, interrupted_exit_code
 from .link_cmds import CONNECTION_HELP
 from .plan import add_planner_options, planner_overrides
 from .status_line import StatusLine
@@ -240,6 +240,10 @@ def print_report(report: Any, safety_margin_m: float, as_json: bool) -> int:
     return 0
 
 
+def _stopped_by(exc: BaseException) -> str:
+    return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+
+
 def corridor_bound(args: argparse.Namespace, spec: Any) -> float:
     """The corridor half-width a flight is watched against: --corridor-m, else the mission's."""
     bound = spec.corridor_m if args.corridor_m is None else float(args.corridor_m)
@@ -270,11 +274,11 @@ def run_fly(args: argparse.Namespace) -> int:
         flight = OffboardFlight(backend, spec, world, trajectory, options, on_progress=progress, on_stage=stage)
         try:
             report = flight.run()
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             progress.done()
-            print("uavgso: interrupted: the vehicle was commanded to hold and the setpoint stream stopped",
+            print(f"uavgso: {_stopped_by(exc)}: the vehicle was commanded to hold and the setpoint stream stopped",
                   file=sys.stderr)
-            return 130
+            return interrupted_exit_code(exc)
         finally:
             progress.done()
     finally:
@@ -334,12 +338,12 @@ def run_fly_auto(args: argparse.Namespace) -> int:
             if partial is not None and args.json:
                 print(json.dumps({**partial.to_json(), "error": str(exc)}))
             raise
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             status.clear()
             if backend.status().armed:
                 backend.hold(urgent=True).wait(1.0)
-            print("uavgso: interrupted: the vehicle was commanded to hold", file=sys.stderr)
-            return 130
+            print(f"uavgso: {_stopped_by(exc)}: the vehicle was commanded to hold", file=sys.stderr)
+            return interrupted_exit_code(exc)
         finally:
             status.clear()
     finally:

@@ -9,11 +9,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from ..errors import UavgsoError
+from ..errors import Terminated, UavgsoError, interrupted_exit_code
 
 # Modules that add sub-commands, in the order their commands appear in --help.
 COMMAND_MODULES = ("plan", "export", "plot_cmd", "link_cmds", "fly", "fake_cmd", "demo", "bench")
@@ -47,13 +48,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    previous = _terminate_like_ctrl_c()
     try:
         return int(args.func(args) or 0)
     except UavgsoError as exc:
         print(f"uavgso: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("uavgso: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"uavgso: {'terminated' if isinstance(exc, Terminated) else 'interrupted'}", file=sys.stderr)
+        return interrupted_exit_code(exc)
     except BrokenPipeError:
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_like_ctrl_c() -> object:
+    """SIGTERM raises :class:`Terminated` in the main thread, so it runs the same safe stop as Ctrl-C
+    (hold, then stop streaming); returns the handler it replaced (None off the main thread)."""
+    def handler(_signum: int, _frame: object) -> None:
+        raise Terminated()
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (main() called from a test's worker)
+        return None
