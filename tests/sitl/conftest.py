@@ -32,10 +32,11 @@ BUNDLES = {"px4": "px4-sitl-sih-x86_64.tar.xz", "ardupilot": "ardupilot-copter-s
 FOLDERS = {"px4": "px4-sitl", "ardupilot": "ardupilot-sitl"}
 OWN_BUILD = {"px4": "UAVGSO_PX4_SITL", "ardupilot": "UAVGSO_ARDUPILOT_SITL"}
 PID_FILES = {"px4": "px4.pid", "ardupilot": "arducopter.pid"}
-#: Where the tests put the vehicle: 1 m west of the missions' home (PX4 SIH's default home), so that it
-#: takes off clear of every map's obstacles (Map 2's first wall starts 0.1 m east of the missions' home)
-#: and within a short lead-in of every start.
-HOME = GeoPoint(47.397742, 8.5455807, 488.0)
+#: Where the tests put the vehicle: 2 m west of the missions' home (PX4 SIH's default home), so that it
+#: takes off clear of every map's obstacles inflated by the planning margin (Map 2's first wall starts
+#: 0.1 m east of the missions' home; PX4 SIH's estimate of where it stands drifts by up to 0.5 m between
+#: flights) and within a short lead-in of every start.
+HOME = GeoPoint(47.397742, 8.5455675, 488.0)
 LOCK_WAIT_S = 1800.0  # for another user's autopilot of the same kind to finish (sitl.sh waits as long)
 START_TIMEOUT_S = 120.0  # from holding the lock to the autopilot being up
 

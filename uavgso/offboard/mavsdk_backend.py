@@ -229,6 +229,9 @@ class MavsdkBackend:
         return out
 
     def geo(self, timeout_s: float) -> VehicleGeo:
+        """GPS_GLOBAL_ORIGIN, and a HOME_POSITION asked for now (MAV_CMD_REQUEST_MESSAGE through MavlinkDirect):
+        ``Telemetry.home()`` is the last one MAVSDK heard, which right after arming can be the home of
+        before (PX4 moves it at arming, and on the ground its altitude jumped by a metre)."""
         from mavsdk.plugins.telemetry import TelemetryError
 
         origin = None
@@ -237,14 +240,29 @@ class MavsdkBackend:
             origin = GeoPoint(o.latitude_deg, o.longitude_deg, o.altitude_m)
         except TelemetryError as exc:
             log.warning("MAVSDK got no GPS_GLOBAL_ORIGIN: %s", exc)
-        home = None
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            h = self._telemetry.home()
-            if all(math.isfinite(v) for v in (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)):
-                home = GeoPoint(h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
-                break
-            time.sleep(0.05)
+        fresh: list[GeoPoint] = []
+
+        def on_home(message: Any, _user_data: Any = None) -> None:
+            try:
+                f = json.loads(message.fields_json)
+                fresh.append(GeoPoint(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000.0))
+            except (ValueError, KeyError, TypeError) as exc:
+                log.warning("unreadable HOME_POSITION: %s", exc)
+
+        handle = self._direct.subscribe_message("HOME_POSITION", on_home)
+        try:
+            self._track(_DirectCommand("request HOME_POSITION", self._direct, (self._system_id(), 1), 512,
+                                       [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+            deadline = time.monotonic() + timeout_s
+            while not fresh and time.monotonic() < deadline:
+                time.sleep(0.02)
+        finally:
+            self._direct.unsubscribe_message(handle)
+        if fresh:
+            return VehicleGeo(origin, fresh[-1])
+        h = self._telemetry.home()
+        values = (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
+        home = GeoPoint(*values) if all(math.isfinite(v) for v in values) else None
         return VehicleGeo(origin, home)
 
     def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:

@@ -197,6 +197,8 @@ class OffboardStreamer:
         return flight
 
     def _ended_in(self, flight: StreamLog) -> str:
+        if flight.hold_confirmed and math.isnan(flight.mode_requested_wall_s):
+            return f"; the vehicle was commanded to {flight.final_mode or 'hold'} before it was asked into offboard"
         if flight.hold_confirmed:
             return f"; the vehicle was commanded to {flight.final_mode or 'hold'} and the setpoint stream stopped"
         hold = modes.mode_for_role(self.backend.autopilot, "hold").name if self.backend.autopilot else "hold"
@@ -418,7 +420,16 @@ class OffboardStreamer:
     def _safe_stop(self, flight: StreamLog, scheduler: RateScheduler, *, urgent: bool) -> None:
         """Hold first (still streaming the last setpoint), then stop the stream; never raises."""
         if math.isnan(flight.mode_requested_wall_s):
-            self._stop_stream(flight)  # the vehicle was never asked into offboard: just stop
+            # never asked into offboard (it still holds after its takeoff): stop, and make sure it holds
+            self._stop_stream(flight)
+            request = self._command_hold(urgent)
+            deadline = time.monotonic() + self.options.hold_timeout_s
+            while request is not None and time.monotonic() < deadline and not flight.hold_confirmed:
+                mode = self.backend.status().mode
+                flight.hold_confirmed = bool(request.poll()) or bool(mode and modes.is_holding(self.backend.autopilot,
+                                                                                                mode))
+                time.sleep(0.02)
+            flight.final_mode = self.backend.status().mode
             return
         last = self._last_sent
         keep = Setpoint(last.position_ned_m, (0.0, 0.0, 0.0), None, last.yaw_deg) if last is not None else None
