@@ -174,9 +174,9 @@ class OffboardFlight:
     def _arm_and_take_off(self, here_ned: np.ndarray) -> LocalFrame:
         backend = self.backend
         status = backend.status()
+        target = math.nan
         if status.armed:
             frame = self._frame(here_ned)
-            target = self._takeoff_height(frame.ned_to_enu(here_ned)[0])
         else:
             frame = self._frame(here_ned, self._ground_down_m())  # disarmed: on the ground, plan z = 0 there
             target = self._takeoff_height(frame.ned_to_enu(here_ned)[0])  # before arming: refuse a blocked climb
@@ -189,6 +189,8 @@ class OffboardFlight:
         if height > 0.3:
             self._stage(f"already airborne at {height:.1f} m: no takeoff")
             return frame
+        if math.isnan(target):  # armed on the ground
+            target = self._takeoff_height(frame.ned_to_enu(here_ned)[0])
         home = backend.geo(self.options.geo_timeout_s).home  # home moves at arming
         self._home_amsl_m = home.alt_m if home is not None else None
         above_home, amsl = self._takeoff_altitudes(frame, target)
