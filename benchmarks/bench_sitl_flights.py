@@ -84,6 +84,10 @@ def main() -> int:
                     for mode in args.modes.split(","):
                         if mode == "auto":
                             flight = fly(connection, witness, path, "--mode", "auto")
+                            # its fence stays on the vehicle, and PX4 held a later offboard flight of a wider
+                            # map at it ("Geofence: approaching or outside geofence"): clear it
+                            subprocess.run([sys.executable, "-m", "uavgso", "clear", "--connection", connection,
+                                            "--type", "fence"], check=True, timeout=60, cwd=ROOT)
                         else:
                             backend = mode.split("-", 1)[1]
                             flight = fly(connection if backend == "pymavlink" else mavsdk_url, witness, path,
