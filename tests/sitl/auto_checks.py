@@ -1,4 +1,5 @@
-"""``uavgso fly --mode auto`` on real PX4 and ArduPilot SITL, watched by a witness on the second link.
+"""Checks of ``uavgso fly --mode auto`` on a real SITL autopilot, watched by a witness on the second link
+(test_auto_ardupilot.py and test_auto_px4.py: one autopilot per module).
 
 Each flight of missions/flight/map1-3 must be *safe or stopped*: exit 0 with every item passed, a safe
 report and a witness track (GLOBAL_POSITION_INT) that never enters an obstacle inflated by the safety
@@ -11,33 +12,18 @@ smaller than any vehicle keeps ends in a confirmed hold on both.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from uavgso.geometry import World
 from uavgso.offboard.corridor import polyline_distance
 from uavgso.spec import load_mission
 
-from .conftest import skip_module_without_autopilots
-from .flights import FLIGHT_MISSIONS, Flight, assert_held_on_leaving_the_corridor, fly, ready, return_home
-
-skip_module_without_autopilots()
-pytestmark = pytest.mark.sitl
+from .flights import FLIGHT_MISSIONS, Flight, assert_held_on_leaving_the_corridor, fly, return_home
 
 MAPS = ("map1", "map2", "map3")
 
 
-@pytest.fixture(scope="module")
-def px4(px4_sitl):
-    return ready(px4_sitl)
-
-
-@pytest.fixture(scope="module")
-def ardupilot(ardupilot_sitl_4x):
-    return ready(ardupilot_sitl_4x)
-
-
 def fly_auto(sitl, name: str, *args: str) -> Flight:  # noqa: ANN001
-    # --max-lead-in-m: the vehicle stands where the previous flight's RTL landed it, up to ~1.5 m from home
+    # --max-lead-in-m: the vehicle stands about 2 m from the start (the fixture's home, where RTL brings it back)
     try:
         return fly(sitl.connection, sitl.second, FLIGHT_MISSIONS / f"{name}.yaml", "--mode", "auto",
                    "--max-lead-in-m", "8", "--speedup", f"{sitl.speedup:g}", *args)
@@ -74,21 +60,3 @@ def check_map(sitl, name: str) -> None:  # noqa: ANN001
         assert not inside.any(), "the witness saw the held vehicle inside an inflated obstacle"
     else:
         assert_completed_in_corridor(flight, name)
-
-
-@pytest.mark.parametrize("name", MAPS)
-def test_ardupilot_auto_flight_is_safe(ardupilot, name):
-    check_map(ardupilot, name)
-
-
-def test_ardupilot_auto_corridor_too_small_ends_in_a_confirmed_hold(ardupilot):
-    assert_held_on_leaving_the_corridor(fly_auto(ardupilot, "map1", "--corridor-m", "0.03"))
-
-
-@pytest.mark.parametrize("name", MAPS)
-def test_px4_auto_flight_is_safe_or_stopped(px4, name):
-    check_map(px4, name)
-
-
-def test_px4_auto_corridor_too_small_ends_in_a_confirmed_hold(px4):
-    assert_held_on_leaving_the_corridor(fly_auto(px4, "map1", "--corridor-m", "0.03"))
