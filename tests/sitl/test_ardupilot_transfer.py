@@ -182,5 +182,7 @@ def test_seq0_reads_back_as_the_actual_home_once_there_is_one(ardupilot_sitl):
             assert (home.y, home.z) == (0, 0.0)
             time.sleep(1.0)
         position = conn.home_position(2.0)
-    assert (home.frame, home.command, home.x, home.y) == (0, 16, LAT, LON) and abs(home.z - 488.0) < 1.0
-    assert position is not None and round(position.lat_deg * 1e7) == LAT and abs(position.alt_m - home.z) < 0.01
+    # HOME_LOC goes through ArduPilot's own conversion: 8.5455675 deg came back as 85455674 degE7 (1 cm)
+    assert (home.frame, home.command) == (0, 16) and abs(home.x - LAT) <= 1 and abs(home.y - LON) <= 1, home
+    assert abs(home.z - 488.0) < 1.0
+    assert position is not None and abs(round(position.lat_deg * 1e7) - home.x) <= 1 and abs(position.alt_m - home.z) < 0.01
