@@ -48,7 +48,7 @@ def assert_completed_in_corridor(flight: Flight, name: str) -> None:
     to_goal = flight.track.between(report["started_wall_s"], report["goal_wall_s"])
     off = polyline_distance(to_goal.enu, np.array(report["flight_path_enu"]))
     # the same track, 10 Hz, from another message (its estimate's global form)
-    assert off.max() <= spec.corridor_m + 0.15, f"the witness saw the vehicle {off.max():.2f} m off the path"
+    assert off.max() <= spec.corridor_m + 0.25, f"the witness saw the vehicle {off.max():.2f} m off the path"
 
 
 def check_map(sitl, name: str) -> None:  # noqa: ANN001

@@ -208,7 +208,8 @@ def assert_completed_in_corridor(flight, spec, witness) -> None:  # noqa: ANN001
     assert report["track_points_in_obstacles"] == 0 and report["max_deviation_m"] <= spec.corridor_m
     assert report["hold_confirmed"]
     assert witness.points > 50, witness
-    assert witness.max_deviation_m <= spec.corridor_m + 0.15, witness  # the same track, 10 Hz, another message
+    # the same track from another message at 10 Hz, its height from another datum (the witness's ground)
+    assert witness.max_deviation_m <= spec.corridor_m + 0.25, witness
 
 
 def assert_held_on_leaving_the_corridor(flight) -> None:  # noqa: ANN001

@@ -3,8 +3,9 @@
 The flight's own report is built from what its link heard; tests and benchmarks check it against this
 recorder, which shares nothing with the flight but the vehicle. It asks for the position stream itself
 (ArduPilot streams nothing until asked) and maps each fix to the plan's ENU frame: latitude/longitude
-around the plan's home, height = ``alt`` (AMSL) above the ground the vehicle stood on when recording began
-(the median ``alt`` of the first ``ground_fixes`` fixes; start the recorder before takeoff). Neither
+around the plan's home, height = ``alt`` (AMSL) above the ground the vehicle stood on before it took off
+(the median ``alt`` of the fixes in the 2 s before liftoff, where the estimate has got to by then: PX4
+SIH's drifts while it stands; start the recorder before takeoff). Neither
 HOME_POSITION nor ``relative_alt`` serves: on PX4 SIH the home altitude jumped by up to 1.6 m within
 seconds on the ground and sat 0.6-1 m off the ``alt`` of the vehicle standing there, and ``relative_alt``
 (``alt`` minus that home) jumped with it, while ``alt`` and the local position stayed smooth.
@@ -26,6 +27,7 @@ from .connection import Connection
 FloatArray = NDArray[np.float64]
 
 GLOBAL_POSITION_INT = 33
+_LIFTOFF_MM = 500  # a fix this far above the first ones is off the ground
 
 
 @dataclass(frozen=True)
@@ -78,10 +80,20 @@ class TrackRecorder:
         rows = np.array(self._rows, dtype=np.float64).reshape(-1, 4)
         if not len(rows):
             return RecordedTrack(np.zeros(0), np.zeros((0, 3)))
-        height = (rows[:, 3] - float(np.median(rows[:self.ground_fixes, 3]))) / 1e3
+        height = (rows[:, 3] - self._ground_alt_mm(rows)) / 1e3
         enu = geodetic_to_enu(rows[:, 1] / 1e7, rows[:, 2] / 1e7, height, self.home)
         enu[:, 2] = height
         return RecordedTrack(rows[:, 0], enu)
+
+    def _ground_alt_mm(self, rows: FloatArray) -> float:
+        """The ``alt`` of the ground: the fixes of the 2 s before the first one ``_LIFTOFF_MM`` above the
+        first ``ground_fixes`` (all of those if it never took off)."""
+        first = float(np.median(rows[:self.ground_fixes, 3]))
+        up = np.flatnonzero(rows[:, 3] - first > _LIFTOFF_MM)
+        if not len(up):
+            return first
+        before = (rows[:, 0] < rows[up[0], 0] - 0.3) & (rows[:, 0] >= rows[up[0], 0] - 2.3)
+        return float(np.median(rows[before, 3])) if before.any() else first
 
     def stop(self) -> RecordedTrack:
         self._stop.set()
