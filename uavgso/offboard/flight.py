@@ -191,8 +191,9 @@ class OffboardFlight:
             return frame
         if math.isnan(target):  # armed on the ground
             target = self._takeoff_height(frame.ned_to_enu(here_ned)[0])
-        home = backend.geo(self.options.geo_timeout_s).home  # home moves at arming
-        self._home_amsl_m = home.alt_m if home is not None else None
+        if not status.armed:  # we armed it, after _frame read home: home moves at arming
+            home = backend.geo(self.options.geo_timeout_s).home
+            self._home_amsl_m = home.alt_m if home is not None else None
         above_home, amsl = self._takeoff_altitudes(frame, target)
         self._wait(backend.takeoff(above_home, amsl), f"take off to {target:.1f} m")
         z = self._settle_after_takeoff(frame, target)
