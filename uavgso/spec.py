@@ -136,9 +136,15 @@ class PlannerSpec(BaseModel):
 
 
 class VehicleSpec(_Model):
+    """The vehicle's limits. Defaults of the jerk and the vertical speeds are PX4's (MPC_JERK_AUTO,
+    MPC_Z_VEL_MAX_UP, MPC_Z_VEL_MAX_DN); only the ``smooth`` trajectory is held to them."""
+
     cruise_speed_m_s: float = Field(default=2.0, gt=0)
     max_speed_m_s: float = Field(default=3.0, gt=0)
     max_accel_m_s2: float = Field(default=2.0, gt=0)
+    max_jerk_m_s3: float = Field(default=4.0, gt=0, allow_inf_nan=False)
+    max_climb_m_s: float = Field(default=3.0, gt=0, allow_inf_nan=False)
+    max_descent_m_s: float = Field(default=1.5, gt=0, allow_inf_nan=False)
     acceptance_radius_m: float = Field(default=0.5, gt=0)
 
     @model_validator(mode="after")
@@ -157,14 +163,27 @@ class MissionCompileSpec(_Model):
     fence: bool = True
 
 
+FLIGHT_PATHS = ("shortest", "planned", "paper")
+TRAJECTORY_MODES = ("smooth", "blend", "rest", "paper")  # "paper" is "rest", the paper's quintic
+
+
 class FlightSpec(_Model):
     """How the plan is flown. ``corridor_m``: how far the vehicle may stray from the planned path. When
     set, plans keep that much clearance beyond ``safety_margin_m`` (the planner's obstacles are inflated by
     both), so a vehicle inside the corridor never enters an obstacle inflated by the safety margin; ``fly``
     holds the vehicle and fails when it leaves the corridor. Unset: plans are unchanged and ``fly``'s
-    corridor is ``safety_margin_m``."""
+    corridor is ``safety_margin_m``.
+
+    ``path``: the polyline flown (``uavgso.flightpath``): ``shortest`` (default), ``planned`` (the
+    planner's way round the obstacles, shortened) or ``paper`` (Algorithm 4's waypoints as they are).
+    ``standoff_m``: room the flight path keeps from the inflated obstacles where it can, for rounding its
+    corners. ``trajectory``: ``smooth`` (default; time-optimal, jerk-limited, non-stop), ``blend`` or
+    ``rest``/``paper`` (the paper's quintic, at rest at every waypoint)."""
 
     corridor_m: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    path: Literal["shortest", "planned", "paper"] = "shortest"
+    standoff_m: float = Field(default=0.1, ge=0, allow_inf_nan=False)
+    trajectory: Literal["smooth", "blend", "rest", "paper"] = "smooth"
 
 
 class MissionSpec(_Model):

@@ -1,0 +1,234 @@
+"""Compiled exact segment tests against a World's inflated obstacles, for the searches that make many.
+
+``World.segments_free`` is the reference (numpy, one obstacle at a time over a batch of segments); the
+any-angle search and the path shortening test one segment at a time, millions of times, so they use these
+numba kernels instead. They repeat the reference's arithmetic (closed sets grown by ``EPS``, the slab method
+for boxes, the z-slab clip and the 2-D distance to the axis for cylinders). Every obstacle is grown, and the
+bounds' tolerance shrunk, by a further ``PAD_M`` (a nanometre), so that a segment these kernels call free is
+free by the reference too, whatever the rounding of either (the searches drive vertices to within rounding
+distance of a surface). Results the flight depends on are certified again with the reference.
+
+Only obstacles near the segment are tested: the map is cut into cubic bins, each listing the obstacles whose
+(padded) bounding box overlaps it, and a segment visits the bins it crosses in order (Amanatides and Woo, "A
+fast voxel traversal algorithm for ray tracing", Eurographics 1987), testing each listed obstacle once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from .geometry import EPS, Box, Cylinder, World
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+PAD_M = 1e-9  # obstacles grow, and the bounds' tolerance shrinks, by this much beyond EPS
+_TOL = EPS + PAD_M
+BOX, CYLINDER = 0, 1
+_BINS_PER_AXIS = 32  # along the map's longest axis
+_BIN_PAD = 1e-6  # obstacles are listed in every bin within this fraction of a bin of their bounding box
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """A World's inflated obstacles as flat arrays for the kernels; ``kernel`` is what the kernels take.
+
+    ``kind[k]`` is BOX or CYLINDER; ``shape[k]`` holds (lo xyz, hi xyz) for a box and (cx, cy, r, z0, z1, 0)
+    for a cylinder; ``aabb[k]`` its padded bounding box; ``bounds`` (lo xyz, hi xyz) the map's bounds;
+    ``bin_start``/``bin_items`` list the obstacles of each bin (CSR); ``stamp``/``query`` are scratch that
+    keeps a query from testing an obstacle twice.
+    """
+
+    kind: IntArray
+    shape: FloatArray
+    aabb: FloatArray
+    bounds: FloatArray
+    bin_size: float
+    bin_shape: IntArray
+    bin_start: IntArray
+    bin_items: IntArray
+    stamp: IntArray
+    query: IntArray
+
+    @classmethod
+    def from_world(cls, world: World) -> "Obstacles":
+        kind, shape, aabb = [], [], []
+        for s in world.inflated:
+            if isinstance(s, Box):
+                kind.append(BOX)
+                shape.append(np.concatenate([s.lo, s.hi]))
+            elif isinstance(s, Cylinder):
+                kind.append(CYLINDER)
+                shape.append([s.cx, s.cy, s.r, s.z0, s.z1, 0.0])
+            else:  # pragma: no cover - World only holds boxes and cylinders
+                raise TypeError(f"unknown solid {s!r}")
+            pad = _TOL + PAD_M
+            aabb.append(np.concatenate([np.asarray(s.lo, float) - pad, np.asarray(s.hi, float) + pad]))
+        box = np.array(aabb, float).reshape(-1, 6)
+        lo, hi = world.bounds_lo, world.bounds_hi
+        size = max(float(np.max(hi - lo)) / _BINS_PER_AXIS, 1e-6)
+        bin_shape = np.maximum(np.ceil((hi - lo) / size - 1e-9).astype(np.int64), 1)
+        first = np.clip(np.floor((box[:, :3] - lo) / size - _BIN_PAD).astype(np.int64), 0, bin_shape - 1)
+        last = np.clip(np.floor((box[:, 3:] - lo) / size + _BIN_PAD).astype(np.int64), 0, bin_shape - 1)
+        members: list[list[int]] = [[] for _ in range(int(np.prod(bin_shape)))]
+        for k in range(len(box)):
+            for ix in range(first[k, 0], last[k, 0] + 1):
+                for iy in range(first[k, 1], last[k, 1] + 1):
+                    for iz in range(first[k, 2], last[k, 2] + 1):
+                        members[(ix * bin_shape[1] + iy) * bin_shape[2] + iz].append(k)
+        start = np.concatenate([[0], np.cumsum([len(m) for m in members])]).astype(np.int64)
+        items = np.array([k for m in members for k in m], np.int64)
+        return cls(np.array(kind, np.int64), np.array(shape, float).reshape(-1, 6), box,
+                   np.concatenate([lo, hi]).astype(float), size, bin_shape, start, items,
+                   np.zeros(len(box), np.int64), np.zeros(1, np.int64))
+
+    @property
+    def kernel(self) -> tuple:
+        """The argument every kernel takes (a tuple numba passes as one value)."""
+        return (self.kind, self.shape, self.aabb, self.bounds, self.bin_size, self.bin_shape, self.bin_start,
+                self.bin_items, self.stamp, self.query)
+
+    def segments_free(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
+        """The kernels' answer for a batch of segments (the same contract as ``World.segments_free``)."""
+        a = np.ascontiguousarray(np.atleast_2d(a), float)
+        b = np.ascontiguousarray(np.atleast_2d(b), float)
+        return batch_free(a, b, self.kernel)
+
+
+@njit(cache=True, inline="always")
+def _in_bounds(x, y, z, bounds):
+    tol = EPS - PAD_M
+    return (bounds[0] - tol <= x <= bounds[3] + tol and bounds[1] - tol <= y <= bounds[4] + tol
+            and bounds[2] - tol <= z <= bounds[5] + tol)
+
+
+@njit(cache=True)
+def _box_hit(a, d, s):
+    t0 = 0.0
+    t1 = 1.0
+    for ax in range(3):
+        lo = s[ax] - _TOL
+        hi = s[ax + 3] + _TOL
+        da, pa = d[ax], a[ax]
+        if abs(da) < 1e-15:
+            if pa < lo or pa > hi:
+                return False
+            continue
+        ta = (lo - pa) / da
+        tb = (hi - pa) / da
+        t0 = max(t0, min(ta, tb))
+        t1 = min(t1, max(ta, tb))
+    return t0 <= t1
+
+
+@njit(cache=True)
+def _cylinder_hit(a, d, s):
+    cx, cy, r, z0, z1 = s[0], s[1], s[2], s[3], s[4]
+    lo, hi = z0 - _TOL, z1 + _TOL
+    dz = d[2]
+    if abs(dz) < 1e-15:
+        if a[2] < lo or a[2] > hi:
+            return False
+        t0, t1 = 0.0, 1.0
+    else:
+        ta = (lo - a[2]) / dz
+        tb = (hi - a[2]) / dz
+        t0 = max(0.0, min(ta, tb))
+        t1 = min(1.0, max(ta, tb))
+        if t0 > t1:
+            return False
+    p0x, p0y = a[0] + t0 * d[0], a[1] + t0 * d[1]
+    p1x, p1y = a[0] + t1 * d[0], a[1] + t1 * d[1]
+    ex, ey = p1x - p0x, p1y - p0y
+    dd = ex * ex + ey * ey
+    t = ((cx - p0x) * ex + (cy - p0y) * ey) / dd if dd > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    qx, qy = p0x + t * ex - cx, p0y + t * ey - cy
+    return math.sqrt(qx * qx + qy * qy) <= r + _TOL
+
+
+@njit(cache=True)
+def _bin_hits(b, a, d, box_lo, box_hi, geo, qid):
+    """Whether a listed obstacle of bin ``b`` not yet tested in query ``qid`` touches the segment."""
+    kind, shape, aabb, stamp = geo[0], geo[1], geo[2], geo[8]
+    start, items = geo[6], geo[7]
+    for j in range(start[b], start[b + 1]):
+        k = items[j]
+        if stamp[k] == qid:
+            continue
+        stamp[k] = qid
+        box = aabb[k]
+        if (box_hi[0] < box[0] or box_lo[0] > box[3] or box_hi[1] < box[1] or box_lo[1] > box[4]
+                or box_hi[2] < box[2] or box_lo[2] > box[5]):
+            continue
+        if kind[k] == BOX:
+            if _box_hit(a, d, shape[k]):
+                return True
+        elif _cylinder_hit(a, d, shape[k]):
+            return True
+    return False
+
+
+@njit(cache=True)
+def segment_free(ax, ay, az, bx, by, bz, geo):
+    """Whether the closed segment a-b stays in the bounds and touches no inflated obstacle."""
+    bounds, size, nb = geo[3], geo[4], geo[5]
+    if not (_in_bounds(ax, ay, az, bounds) and _in_bounds(bx, by, bz, bounds)):
+        return False
+    if len(geo[0]) == 0:
+        return True
+    query = geo[9]
+    query[0] += 1
+    qid = query[0]
+    a = (ax, ay, az)
+    d = (bx - ax, by - ay, bz - az)
+    box_lo = (min(ax, bx), min(ay, by), min(az, bz))
+    box_hi = (max(ax, bx), max(ay, by), max(az, bz))
+    # Amanatides-Woo traversal of the bins from a's to b's
+    cx, sx, tx, dx = _axis_start(a[0], d[0], bounds[0], size, nb[0])
+    cy, sy, ty, dy = _axis_start(a[1], d[1], bounds[1], size, nb[1])
+    cz, sz, tz, dz = _axis_start(a[2], d[2], bounds[2], size, nb[2])
+    for _ in range(nb[0] + nb[1] + nb[2] + 3):
+        if _bin_hits((cx * nb[1] + cy) * nb[2] + cz, a, d, box_lo, box_hi, geo, qid):
+            return False
+        if tx <= ty and tx <= tz:
+            if tx > 1.0 or not 0 <= cx + sx < nb[0]:
+                return True
+            cx += sx
+            tx += dx
+        elif ty <= tz:
+            if ty > 1.0 or not 0 <= cy + sy < nb[1]:
+                return True
+            cy += sy
+            ty += dy
+        else:
+            if tz > 1.0 or not 0 <= cz + sz < nb[2]:
+                return True
+            cz += sz
+            tz += dz
+    return True
+
+
+@njit(cache=True, inline="always")
+def _axis_start(a, d, lo, size, n):
+    """Along one axis: the first bin, the step, the segment parameter of the first bin face crossed, and
+    the parameter increment between faces."""
+    cell = min(max(int(math.floor((a - lo) / size)), 0), n - 1)
+    if d > 0:
+        return cell, 1, ((cell + 1) * size + lo - a) / d, size / d
+    if d < 0:
+        return cell, -1, (cell * size + lo - a) / d, -size / d
+    return cell, 0, np.inf, np.inf
+
+
+@njit(cache=True)
+def batch_free(a, b, geo):
+    out = np.empty(len(a), np.bool_)
+    for i in range(len(a)):
+        out[i] = segment_free(a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2], geo)
+    return out
