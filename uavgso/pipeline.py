@@ -1,4 +1,5 @@
-"""The planning pipeline, one way: mission spec -> problem -> planner -> grid path -> waypoints -> trajectory."""
+"""The planning pipeline, one way: mission spec -> problem -> planner -> grid path -> flight path (the waypoints
+flown) -> trajectory."""
 
 from __future__ import annotations
 
@@ -10,12 +11,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import PlanningError
+from .flightpath import FlightPath, flight_path
 from .planners.base import PlanResult, make_planner, planner_class
 from .grid import BASE_BYTES_PER_POINT
 from .problem import PlanningProblem, build_problem
 from .spec import MissionSpec
 from .trajectory import Trajectory, plan_trajectory
-from .waypoints import extract_waypoints
 
 
 @dataclass(frozen=True)
@@ -23,8 +24,9 @@ class PipelineResult:
     spec: MissionSpec
     problem: PlanningProblem
     result: PlanResult
-    waypoints: NDArray[np.float64]  # (K, 3) ENU metres, start first, goal last
+    waypoints: NDArray[np.float64]  # (K, 3) ENU metres, start first, goal last: the flight path's polyline
     trajectory: Trajectory
+    flight: FlightPath  # how the waypoints were found; its grid_waypoints are Algorithm 4's
 
 
 def planner_for(spec: MissionSpec, name: str | None = None, **overrides: Any):
@@ -57,14 +59,15 @@ def solve(spec: MissionSpec, planner: str | None = None, seed: int | None = None
 
 
 def smooth(spec: MissionSpec, problem: PlanningProblem, result: PlanResult) -> PipelineResult:
-    """Waypoints and trajectory for a planned path; raise PlanningError if the path does not arrive."""
+    """Flight path and trajectory for a planned path (``spec.flight.path`` and ``spec.flight.trajectory``);
+    raise PlanningError if the path does not arrive."""
     if not result.reached:
         raise PlanningError(f"{result.planner} ({result.variant}) did not reach the goal: best path ends "
                             f"{result.cost.end:.2f} m short (cost {result.cost.total:.1f}); "
                             "try more iterations or another seed")
-    waypoints = extract_waypoints(result.path, problem.world, start=problem.start, goal=problem.goal)
-    trajectory = plan_trajectory(waypoints, problem.world, spec.vehicle)
-    return PipelineResult(spec, problem, result, waypoints, trajectory)
+    flight = flight_path(spec, problem, result)
+    trajectory = plan_trajectory(flight.points, problem.world, spec.vehicle, mode=spec.flight.trajectory)
+    return PipelineResult(spec, problem, result, flight.points, trajectory, flight)
 
 
 def run_pipeline(spec: MissionSpec, planner: str | None = None, seed: int | None = None,

@@ -54,6 +54,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
+from .certify import (Maxima, dense_samples, derivative_control_points, hermite_control_points, maxima,
+                      min_clearance, offending_segments, peak_norm)
 from .errors import PlanningError
 from .geometry import EPS, World
 from .spec import VehicleSpec
@@ -61,18 +63,16 @@ from .spec import VehicleSpec
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-MODES = ("blend", "rest")
+MODES = ("smooth", "blend", "rest", "paper")  # "paper" is "rest": the paper's quintic, at rest at every waypoint
+ALIASES = {"paper": "rest"}
 REST_PEAK_SPEED = 1.875  # max of s'(tau) for s = 10 tau^3 - 15 tau^4 + 6 tau^5
 REST_PEAK_ACCEL = 10.0 / math.sqrt(3.0)  # max |s''(tau)|, 5.7735
 _SAME_POINT_M = 1e-9
-_PEAK_GRID = 33  # tau grid per segment that brackets the maxima of |v|^2 and |a|^2
-_BISECTIONS = 48  # locate each maximum of |v|^2 or |a|^2 to 2^-48 of a segment
 _LIMIT_MARGIN = 1e-6  # relative slack kept below the limits after the exact check
 _PROFILE_SLACK = 1e-3  # straight pieces stay this far below the acceleration limit
 _MIN_SHRINK = 1.02  # smallest factor by which a violating turn's speed cap shrinks per round
 _TURN_SHARE = 0.75  # share of the profile acceleration for speed changes on a segment that bends
 _MIN_ROOM_M = 1e-6  # a turning waypoint with less free room around it is brought to rest, not blended
-_CHORD_TOL_M = 1e-3  # the curve stays this close to the chords between its checked samples
 
 
 @dataclass(frozen=True)
@@ -96,16 +96,47 @@ class TrajectoryReport:
     max_sample_spacing_m: float  # bound on the arc length between consecutive checked samples
     max_chord_error_m: float  # bound on the curve's distance from the checked chords between samples
     samples_10hz: list[list[float]] = field(repr=False)  # [[t, x, y, z], ...] covering [0, duration]
+    max_jerk_m_s3: float = 0.0  # exact maxima, like speed and acceleration
+    max_climb_m_s: float = 0.0
+    max_descent_m_s: float = 0.0
+    jerk_limit_m_s3: float = math.inf
+    climb_limit_m_s: float = math.inf
+    descent_limit_m_s: float = math.inf
+    length_m: float = 0.0  # of the flown curve (the chords of the dense samples)
 
     @property
     def repairs(self) -> int:
         return self.inserted_knots + self.rest_waypoints
 
+    @property
+    def certified_limits(self) -> tuple[str, ...]:
+        """The limits this mode is built to respect (every mode respects speed and acceleration)."""
+        return ("speed", "accel", "jerk", "climb", "descent") if self.mode == "smooth" else ("speed", "accel")
+
+    @property
+    def within_limits(self) -> bool:
+        """Whether the exact maxima respect every limit of ``certified_limits``."""
+        pairs = {"speed": (self.max_speed_m_s, self.speed_limit_m_s), "accel": (self.max_accel_m_s2, self.accel_limit_m_s2),
+                 "jerk": (self.max_jerk_m_s3, self.jerk_limit_m_s3), "climb": (self.max_climb_m_s, self.climb_limit_m_s),
+                 "descent": (self.max_descent_m_s, self.descent_limit_m_s)}
+        return all(pairs[name][0] <= pairs[name][1] for name in self.certified_limits)
+
     def to_json(self) -> dict[str, object]:
-        """The CLI's ``trajectory`` object."""
+        """The CLI's ``trajectory`` object (its original keys; ``details_json`` adds the rest)."""
         return {"duration_s": self.duration_s, "max_speed_m_s": self.max_speed_m_s,
                 "max_accel_m_s2": self.max_accel_m_s2, "min_clearance_m": self.min_clearance_m,
                 "samples": self.samples_10hz}
+
+    def details_json(self) -> dict[str, object]:
+        """The keys added to the CLI's ``trajectory`` object: the mode, the jerk and vertical maxima, the
+        limits and which of them the mode is certified against, the curve's length and its stops."""
+        return {"mode": self.mode, "max_jerk_m_s3": self.max_jerk_m_s3, "max_climb_m_s": self.max_climb_m_s,
+                "max_descent_m_s": self.max_descent_m_s, "length_m": self.length_m,
+                "limits": {"speed_m_s": self.speed_limit_m_s, "accel_m_s2": self.accel_limit_m_s2,
+                           "jerk_m_s3": self.jerk_limit_m_s3, "climb_m_s": self.climb_limit_m_s,
+                           "descent_m_s": self.descent_limit_m_s},
+                "certified_limits": list(self.certified_limits), "within_limits": self.within_limits,
+                "rest_waypoints": self.rest_waypoints}
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +144,8 @@ class Trajectory:
     """Piecewise quintic through ``knot_pos`` at ``knots_s`` with the given velocities and accelerations.
 
     ``waypoint_knots`` indexes the knots that are the input waypoints (repair may add knots between them).
+    A trajectory that rounds its corners instead of passing them (the ``smooth`` mode) carries its input
+    waypoints as ``route`` and the times it passes nearest to them as ``route_times_s``.
     Outside [0, duration] the vehicle holds the end point: positions clamp, derivatives are zero.
     """
 
@@ -124,6 +157,8 @@ class Trajectory:
     mode: str
     report: TrajectoryReport | None = None
     _poly: BPoly | None = field(default=None, repr=False)
+    route: FloatArray | None = None
+    route_times_s: FloatArray | None = None
 
     @classmethod
     def from_knots(cls, knots_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, *,
@@ -137,7 +172,7 @@ class Trajectory:
         h = np.diff(t)
         if not np.all(h > 0):
             raise ValueError("knot times must be strictly increasing")
-        return cls(t, pos, vel, acc, wk, mode, None, BPoly(_control_points(pos, vel, acc, h), t))
+        return cls(t, pos, vel, acc, wk, mode, None, BPoly(hermite_control_points(pos, vel, acc, h), t))
 
     @property
     def duration_s(self) -> float:
@@ -145,11 +180,11 @@ class Trajectory:
 
     @property
     def waypoint_times_s(self) -> FloatArray:
-        return self.knots_s[self.waypoint_knots]
+        return self.knots_s[self.waypoint_knots] if self.route_times_s is None else self.route_times_s
 
     @property
     def waypoints(self) -> FloatArray:
-        return self.knot_pos[self.waypoint_knots]
+        return self.knot_pos[self.waypoint_knots] if self.route is None else self.route
 
     def evaluate(self, t: np.ndarray | float, derivative: int = 0) -> FloatArray:
         """Position (0), velocity (1), acceleration (2), ... at times ``t``: an (m, 3) array."""
@@ -185,75 +220,6 @@ def sample_times(duration_s: float, rate_hz: float) -> FloatArray:
     if duration_s - t[-1] > 1e-9:
         t = np.append(t, duration_s)
     return t
-
-
-def _control_points(pos: FloatArray, vel: FloatArray, acc: FloatArray, h: FloatArray) -> FloatArray:
-    """Bernstein control points (6, N-1, 3) of the quintics matching [pos, vel, acc] at both ends."""
-    hh = h[:, None]
-    p0, p1 = pos[:-1], pos[1:]
-    v0, v1 = vel[:-1] * hh / 5.0, vel[1:] * hh / 5.0
-    a0, a1 = acc[:-1] * hh**2 / 20.0, acc[1:] * hh**2 / 20.0
-    return np.stack([p0, p0 + v0, p0 + 2 * v0 + a0, p1 - 2 * v1 + a1, p1 - v1, p1])
-
-
-def _bernstein_weights(degree: int, tau: FloatArray) -> FloatArray:
-    """(degree+1, m) Bernstein basis values at tau."""
-    k = np.arange(degree + 1)[:, None]
-    binom = np.array([math.comb(degree, int(i)) for i in k[:, 0]], float)[:, None]
-    return binom * tau[None, :] ** k * (1.0 - tau[None, :]) ** (degree - k)
-
-
-def _bernstein_to_power(degree: int) -> FloatArray:
-    """M with power coefficients a = M @ b (ascending powers of tau) of Bernstein coefficients b."""
-    n = degree
-    m = np.zeros((n + 1, n + 1))
-    for j in range(n + 1):
-        for k in range(j + 1):
-            m[j, k] = math.comb(n, j) * math.comb(j, k) * (-1) ** (j - k)
-    return m
-
-
-def _derivative_control_points(ctrl: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Bernstein control points of velocity (5, n, 3) and acceleration (4, n, 3) in time units."""
-    hh = h[None, :, None]
-    return 5.0 * np.diff(ctrl, axis=0) / hh, 20.0 * np.diff(ctrl, n=2, axis=0) / hh**2
-
-
-def _horner(coef: FloatArray, x: FloatArray) -> FloatArray:
-    """Row-wise polynomial values: ``coef`` (m, D+1) ascending powers, ``x`` (m,) or (m, g)."""
-    x = np.asarray(x)
-    c = coef.reshape(coef.shape + (1,) * (x.ndim - 1))
-    val = np.broadcast_to(c[:, -1], x.shape).copy()
-    for k in range(coef.shape[1] - 2, -1, -1):
-        val = val * x + c[:, k]
-    return val
-
-
-def _peak_norm(ctrl: FloatArray) -> FloatArray:
-    """Per-segment max over tau in [0, 1] of |B(tau)| for Bernstein control points (d+1, n, 3).
-
-    |B|^2 is a polynomial: its maxima are the grid's best value or a root of the derivative where it
-    changes sign from + to -, located by bisection (vectorised over all such brackets).
-    """
-    degree = len(ctrl) - 1
-    a = np.einsum("jk,knx->nxj", _bernstein_to_power(degree), ctrl)  # (n, 3, d+1) ascending powers
-    sq = np.zeros((a.shape[0], 2 * degree + 1))
-    for i in range(degree + 1):
-        sq[:, i:i + degree + 1] += np.einsum("nx,nxj->nj", a[:, :, i], a)
-    dsq = sq[:, 1:] * np.arange(1, 2 * degree + 1)
-    grid = np.broadcast_to(np.linspace(0.0, 1.0, _PEAK_GRID), (len(sq), _PEAK_GRID))
-    best = np.max(_horner(sq, grid), axis=1)
-    slope = _horner(dsq, grid)
-    seg, cell = np.nonzero((slope[:, :-1] > 0) & (slope[:, 1:] <= 0))
-    if len(seg):
-        lo, hi = grid[seg, cell], grid[seg, cell + 1]
-        coef = dsq[seg]
-        for _ in range(_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            rising = _horner(coef, mid) > 0
-            lo, hi = np.where(rising, mid, lo), np.where(rising, hi, mid)
-        np.maximum.at(best, seg, _horner(sq[seg], 0.5 * (lo + hi)))
-    return np.sqrt(np.maximum(best, 0.0))
 
 
 @dataclass(frozen=True)
@@ -338,9 +304,9 @@ def _time_knots(pos: FloatArray, rest: NDArray[np.bool_], lim: _Limits,
         speed = _speed_profile(length, cap, along, accel)
         h = _segment_times(length, speed, along, lim)
         vel = speed[:, None] * direction
-        ctrl = _control_points(pos, vel, zero, h)
-        dv, da = _derivative_control_points(ctrl, h)
-        v_peak, a_peak = _peak_norm(dv), _peak_norm(da)
+        ctrl = hermite_control_points(pos, vel, zero, h)
+        dv, da, _ = derivative_control_points(ctrl, h)
+        v_peak, a_peak = peak_norm(dv), peak_norm(da)
         ratio = np.maximum(v_peak / lim.speed, np.sqrt(a_peak / lim.accel)) / (1.0 - _LIMIT_MARGIN)
         over = np.flatnonzero(ratio > 1.0)
         if len(over) == 0 or not np.any(speed[over] + speed[over + 1] > 0):
@@ -356,7 +322,7 @@ def _time_knots(pos: FloatArray, rest: NDArray[np.bool_], lim: _Limits,
     if scale > 1.0:
         h = h * scale
         vel = vel / scale
-        ctrl = _control_points(pos, vel, zero, h)
+        ctrl = hermite_control_points(pos, vel, zero, h)
     return h, vel, ctrl
 
 
@@ -371,45 +337,6 @@ def _split_legs(pos: FloatArray, ramp_m: float) -> tuple[FloatArray, NDArray[np.
     original = np.zeros(rows.shape[:2], dtype=bool)
     original[:, 0] = True
     return np.vstack([rows[keep], pos[-1:]]), np.append(original[keep], True)
-
-
-@dataclass(frozen=True)
-class _Dense:
-    """Dense samples of a piecewise curve: positions, the segment of each sample, and bounds on the arc
-    length between neighbours and on the curve's distance from the chord joining them."""
-
-    pos: FloatArray  # (S, 3)
-    seg: IntArray  # (S,) segment of each sample; each segment's samples include both ends
-    spacing_m: float
-    chord_error_m: float
-
-
-def _dense_samples(ctrl: FloatArray, h: FloatArray, spacing_m: float, rate_hz: float) -> _Dense:
-    """Uniform tau samples per segment: <= spacing_m of arc, <= 1/rate_hz and <= _CHORD_TOL_M of sagitta.
-
-    Bernstein bounds on the derivatives: |dB/dtau| <= 5 max|c_{k+1} - c_k| bounds the arc between samples
-    and |d2B/dtau2| <= 20 max|c_{k+2} - 2 c_{k+1} + c_k| bounds the distance of the curve from the chord
-    between samples (dtau^2 / 8 of it), so checking the chords checks the curve to within that distance.
-    """
-    d1 = 5.0 * np.max(np.linalg.norm(np.diff(ctrl, axis=0), axis=2), axis=0)
-    d2 = 20.0 * np.max(np.linalg.norm(np.diff(ctrl, n=2, axis=0), axis=2), axis=0)
-    need = np.maximum.reduce([d1 / spacing_m, h * rate_hz, np.sqrt(d2 / (8.0 * _CHORD_TOL_M))])
-    n_int = np.maximum(np.ceil(need), 1).astype(np.int64)
-    counts = n_int + 1
-    seg = np.repeat(np.arange(len(h)), counts)
-    first = np.cumsum(counts) - counts
-    tau = (np.arange(len(seg)) - np.repeat(first, counts)) / np.repeat(n_int, counts)
-    pos = np.einsum("ks,ksx->sx", _bernstein_weights(5, tau), ctrl[:, seg, :])
-    return _Dense(pos, seg, float(np.max(d1 / n_int)), float(np.max(d2 / (8.0 * n_int**2))))
-
-
-def _offending_segments(dense: _Dense, world: World, n_seg: int) -> IntArray:
-    """Segments with a consecutive sample pair that is not free."""
-    same = dense.seg[1:] == dense.seg[:-1]
-    a, b = dense.pos[:-1][same], dense.pos[1:][same]
-    bad = ~world.segments_free(a, b)
-    hits = np.bincount(dense.seg[:-1][same][bad], minlength=n_seg)
-    return np.flatnonzero(hits)
 
 
 def _curving(vel: FloatArray, direction: FloatArray) -> NDArray[np.bool_]:
@@ -427,14 +354,6 @@ def _room(world: World, pos: FloatArray) -> FloatArray:
     return room - 2 * EPS
 
 
-def _min_clearance(world: World, pos: FloatArray) -> tuple[float, str]:
-    if world.solids:
-        return float(np.min(world.clearance(pos))), "obstacles"
-    extent = world.bounds_hi > world.bounds_lo  # a single-layer map has no bounds along its flat axis
-    to_bounds = np.minimum(pos - world.bounds_lo, world.bounds_hi - pos)[:, extent]
-    return float(max(np.min(to_bounds), 0.0)) if to_bounds.size else 0.0, "bounds"
-
-
 def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *, mode: str = "blend",
                     speed_m_s: float | None = None, repair: bool = True, insert_rounds: int = 3,
                     insert_fraction: float = 0.25, ramp_m: float | None = None,
@@ -446,10 +365,13 @@ def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *
     ``max_accel_m_s2``. In blend mode each leg is cut ``ramp_m`` from both ends (default: the distance to
     reach the nominal speed from rest), so that the speed profile can ramp up, cruise and ramp down.
     ``repair=False`` raises instead of repairing, to expose the raw curve's collisions.
+    ``mode="smooth"`` builds the time-optimal, jerk-limited, non-stop trajectory of ``uavgso.smooth``
+    instead (``insert_*`` and ``ramp_m`` do not apply to it); ``"paper"`` is ``"rest"``.
     Raise PlanningError when a waypoint leg is not collision-free, or (never expected) repair fails.
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    mode = ALIASES.get(mode, mode)
     wp = np.asarray(waypoints, float)
     if wp.ndim != 2 or wp.shape[1] != 3 or len(wp) == 0 or not np.all(np.isfinite(wp)):
         raise ValueError(f"waypoints must be a non-empty finite (K, 3) array, got shape {wp.shape}")
@@ -464,18 +386,23 @@ def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *
     keep[1:] = np.linalg.norm(np.diff(wp, axis=0), axis=1) > _SAME_POINT_M
     wp = wp[keep]
     if len(wp) == 1:
-        return _stationary(wp, world, mode, lim)
+        return _stationary(wp, world, mode, lim, vehicle)
     legs_free = world.segments_free(wp[:-1], wp[1:])
     if not np.all(legs_free):
         k = int(np.flatnonzero(~legs_free)[0])
         raise PlanningError(f"waypoint leg {wp[k].tolist()} -> {wp[k + 1].tolist()} is not collision-free")
+    if mode == "smooth":
+        from .smooth import plan_smooth
+
+        return plan_smooth(wp, world, vehicle, speed_m_s=nominal, repair=repair, sample_spacing_m=sample_spacing_m,
+                           sample_rate_hz=sample_rate_hz)
 
     knots = _Knots.for_mode(wp, world, mode, lim, ramp_m)
     inserted = rested = rounds = 0
     while True:
         h, vel, ctrl = _time_knots(knots.pos, knots.rest, lim)
-        dense = _dense_samples(ctrl, h, sample_spacing_m, sample_rate_hz)
-        bad = _offending_segments(dense, world, len(h))
+        dense = dense_samples(ctrl, h, sample_spacing_m, sample_rate_hz)
+        bad = offending_segments(dense, world, len(h))
         if len(bad) == 0:
             break
         if not repair:
@@ -490,15 +417,16 @@ def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *
     t = np.concatenate([[0.0], np.cumsum(h)])
     traj = Trajectory.from_knots(t, knots.pos, vel, np.zeros_like(vel),
                                  waypoint_knots=np.flatnonzero(knots.is_wp), mode=mode)
-    dv, da = _derivative_control_points(ctrl, h)
-    clearance, clearance_to = _min_clearance(world, dense.pos)
+    peaks = maxima(ctrl, h)
+    clearance, clearance_to = min_clearance(world, dense.pos)
     report = TrajectoryReport(
-        mode=mode, duration_s=traj.duration_s, max_speed_m_s=float(np.max(_peak_norm(dv))),
-        max_accel_m_s2=float(np.max(_peak_norm(da))), speed_limit_m_s=lim.speed,
-        accel_limit_m_s2=lim.accel, min_clearance_m=clearance, clearance_to=clearance_to,
-        n_waypoints=len(wp), n_knots=len(knots.pos), inserted_knots=inserted, rest_waypoints=rested,
-        repair_rounds=rounds, dense_samples=len(dense.pos), max_sample_spacing_m=dense.spacing_m,
-        max_chord_error_m=dense.chord_error_m, samples_10hz=_samples_json(traj, 10.0))
+        mode=mode, duration_s=traj.duration_s, max_speed_m_s=peaks.speed, max_accel_m_s2=peaks.accel,
+        speed_limit_m_s=lim.speed, accel_limit_m_s2=lim.accel, min_clearance_m=clearance,
+        clearance_to=clearance_to, n_waypoints=len(wp), n_knots=len(knots.pos), inserted_knots=inserted,
+        rest_waypoints=rested, repair_rounds=rounds, dense_samples=len(dense.pos),
+        max_sample_spacing_m=dense.spacing_m, max_chord_error_m=dense.chord_error_m,
+        samples_10hz=samples_json(traj, 10.0), **limit_fields(peaks, vehicle),
+        length_m=float(np.sum(np.linalg.norm(np.diff(dense.pos, axis=0), axis=1))))
     return replace(traj, report=report)
 
 
@@ -564,18 +492,26 @@ class _Knots:
         return len(new_pts), stopped
 
 
-def _samples_json(traj: Trajectory, rate_hz: float) -> list[list[float]]:
+def limit_fields(peaks: Maxima, vehicle: VehicleSpec) -> dict[str, float]:
+    """The report's jerk and vertical maxima, and the vehicle's limits on them."""
+    return {"max_jerk_m_s3": peaks.jerk, "max_climb_m_s": peaks.climb, "max_descent_m_s": peaks.descent,
+            "jerk_limit_m_s3": vehicle.max_jerk_m_s3, "climb_limit_m_s": vehicle.max_climb_m_s,
+            "descent_limit_m_s": vehicle.max_descent_m_s}
+
+
+def samples_json(traj: Trajectory, rate_hz: float) -> list[list[float]]:
     t, p, _, _ = traj.sample(rate_hz)
     return np.column_stack([t, p]).tolist()
 
 
-def _stationary(wp: FloatArray, world: World, mode: str, lim: _Limits) -> Trajectory:
+def _stationary(wp: FloatArray, world: World, mode: str, lim: _Limits, vehicle: VehicleSpec) -> Trajectory:
     """A single waypoint: a zero-length trajectory that holds it."""
     if not world.points_free(wp)[0]:
         raise PlanningError(f"waypoint {wp[0].tolist()} is inside an obstacle or out of bounds")
     zero = np.zeros((1, 3))
     traj = Trajectory.from_knots(np.zeros(1), wp, zero, zero, mode=mode)
-    clearance, clearance_to = _min_clearance(world, wp)
+    clearance, clearance_to = min_clearance(world, wp)
     report = TrajectoryReport(mode, 0.0, 0.0, 0.0, lim.speed, lim.accel, clearance, clearance_to, 1, 1,
-                              0, 0, 0, 1, 0.0, 0.0, _samples_json(traj, 10.0))
+                              0, 0, 0, 1, 0.0, 0.0, samples_json(traj, 10.0),
+                              **limit_fields(Maxima(0.0, 0.0, 0.0, 0.0, 0.0), vehicle))
     return replace(traj, report=report)
