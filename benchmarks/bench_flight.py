@@ -42,6 +42,7 @@ from uavgso.scenarios import generate
 from uavgso.shorten import polyline_length
 from uavgso.spec import MissionSpec, VehicleSpec, load_mission
 from uavgso.trajectory import Trajectory, plan_trajectory
+from uavgso.waypoints import extract_waypoints
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 DEFAULT_MISSIONS = ["map1", "map2", "map3", "forest-0", "urban-0", "narrow-0", "bugtrap-0", "large-0-m1"]
@@ -190,7 +191,8 @@ def measure(name: str, planner: str, bit_seconds: float, bit_runs: int) -> Row:
     traj_s = time.perf_counter() - started
     bits = [bitstar_length(problem.world, problem.start, problem.goal, bit_seconds, seed) for seed in range(bit_runs)]
     found = [b for b in bits if b is not None]
-    return Row(name, result.cost.length_m, polyline_length(fp.grid_waypoints), fp.length_m,
+    grid_wp = extract_waypoints(result.path, problem.world, start=problem.start, goal=problem.goal)
+    return Row(name, result.cost.length_m, polyline_length(grid_wp), fp.length_m,
                statistics.median(found) if found else None, result.elapsed_s, fp.elapsed_s, traj_s,
                traj.duration_s, ruckig_rest_to_rest(fp.points, spec.vehicle), toppra_nonstop(traj, spec.vehicle),
                traj)

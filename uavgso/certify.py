@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .collide import Obstacles
 from .geometry import World
 
 FloatArray = NDArray[np.float64]
@@ -160,19 +161,27 @@ def dense_samples(ctrl: FloatArray, h: FloatArray, spacing_m: float, rate_hz: fl
     return Dense(pos, seg, float(np.max(d1 / n_int)), float(np.max(d2 / (8.0 * n_int**2))))
 
 
-def offending_segments(dense: Dense, world: World, n_seg: int) -> IntArray:
-    """Segments with a consecutive sample pair that is not free."""
+def offending_segments(dense: Dense, world: World, n_seg: int, fast: Obstacles | None = None) -> IntArray:
+    """Segments with a consecutive sample pair that is not free.
+
+    With ``fast`` (the world's inflated obstacles for the compiled kernels), a pair the kernels call free
+    is free (they are the reference's tests grown by a nanometre); only the others go to the reference."""
     same = dense.seg[1:] == dense.seg[:-1]
     a, b = dense.pos[:-1][same], dense.pos[1:][same]
-    bad = ~world.segments_free(a, b)
+    if fast is None:
+        bad = ~world.segments_free(a, b)
+    else:
+        bad = ~fast.segments_free(a, b)
+        bad[bad] = ~world.segments_free(a[bad], b[bad])
     hits = np.bincount(dense.seg[:-1][same][bad], minlength=n_seg)
     return np.flatnonzero(hits)
 
 
-def min_clearance(world: World, pos: FloatArray) -> tuple[float, str]:
-    """The smallest distance of the points to the raw obstacles, or to the bounds when there are none."""
+def min_clearance(world: World, pos: FloatArray, fast: Obstacles | None = None) -> tuple[float, str]:
+    """The smallest distance of the points to the raw obstacles, or to the bounds when there are none
+    (with ``fast``, the raw obstacles for the compiled kernels, computed by them)."""
     if world.solids:
-        return float(np.min(world.clearance(pos))), "obstacles"
+        return float(np.min(world.clearance(pos) if fast is None else fast.distance(pos))), "obstacles"
     extent = world.bounds_hi > world.bounds_lo  # a single-layer map has no bounds along its flat axis
     to_bounds = np.minimum(pos - world.bounds_lo, world.bounds_hi - pos)[:, extent]
     return float(max(np.min(to_bounds), 0.0)) if to_bounds.size else 0.0, "bounds"

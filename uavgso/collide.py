@@ -56,9 +56,10 @@ class Obstacles:
     query: IntArray
 
     @classmethod
-    def from_world(cls, world: World) -> "Obstacles":
+    def from_world(cls, world: World, *, raw: bool = False) -> "Obstacles":
+        """The world's inflated obstacles (``raw``: its obstacles as given, for clearances)."""
         kind, shape, aabb = [], [], []
-        for s in world.inflated:
+        for s in (world.solids if raw else world.inflated):
             if isinstance(s, Box):
                 kind.append(BOX)
                 shape.append(np.concatenate([s.lo, s.hi]))
@@ -75,14 +76,17 @@ class Obstacles:
         bin_shape = np.maximum(np.ceil((hi - lo) / size - 1e-9).astype(np.int64), 1)
         first = np.clip(np.floor((box[:, :3] - lo) / size - _BIN_PAD).astype(np.int64), 0, bin_shape - 1)
         last = np.clip(np.floor((box[:, 3:] - lo) / size + _BIN_PAD).astype(np.int64), 0, bin_shape - 1)
-        members: list[list[int]] = [[] for _ in range(int(np.prod(bin_shape)))]
+        pairs = [np.zeros((0, 2), np.int64)]
         for k in range(len(box)):
-            for ix in range(first[k, 0], last[k, 0] + 1):
-                for iy in range(first[k, 1], last[k, 1] + 1):
-                    for iz in range(first[k, 2], last[k, 2] + 1):
-                        members[(ix * bin_shape[1] + iy) * bin_shape[2] + iz].append(k)
-        start = np.concatenate([[0], np.cumsum([len(m) for m in members])]).astype(np.int64)
-        items = np.array([k for m in members for k in m], np.int64)
+            cells = np.stack(np.meshgrid(*(np.arange(first[k, a], last[k, a] + 1) for a in range(3)),
+                                         indexing="ij"), axis=-1).reshape(-1, 3)
+            flat = (cells[:, 0] * bin_shape[1] + cells[:, 1]) * bin_shape[2] + cells[:, 2]
+            pairs.append(np.column_stack([flat, np.full(len(flat), k)]))
+        pairs = np.concatenate(pairs)
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+        counts = np.bincount(pairs[:, 0], minlength=int(np.prod(bin_shape)))
+        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        items = pairs[:, 1].astype(np.int64)
         return cls(np.array(kind, np.int64), np.array(shape, float).reshape(-1, 6), box,
                    np.concatenate([lo, hi]).astype(float), size, bin_shape, start, items,
                    np.zeros(len(box), np.int64), np.zeros(1, np.int64))
@@ -98,6 +102,10 @@ class Obstacles:
         a = np.ascontiguousarray(np.atleast_2d(a), float)
         b = np.ascontiguousarray(np.atleast_2d(b), float)
         return batch_free(a, b, self.kernel)
+
+    def distance(self, p: FloatArray) -> FloatArray:
+        """Distance from each point to the nearest obstacle (``World.clearance`` for raw obstacles)."""
+        return min_distance(np.ascontiguousarray(np.atleast_2d(p), float), self.kind, self.shape)
 
 
 @njit(cache=True, inline="always")
@@ -231,4 +239,27 @@ def batch_free(a, b, geo):
     out = np.empty(len(a), np.bool_)
     for i in range(len(a)):
         out[i] = segment_free(a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2], geo)
+    return out
+
+
+@njit(cache=True)
+def min_distance(p, kind, shape):
+    """Per point, the Euclidean distance to the nearest obstacle (0 inside; inf without obstacles)."""
+    out = np.full(len(p), np.inf)
+    for i in range(len(p)):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        best = np.inf
+        for k in range(len(kind)):
+            s = shape[k]
+            if kind[k] == BOX:
+                dx = max(s[0] - x, x - s[3], 0.0)
+                dy = max(s[1] - y, y - s[4], 0.0)
+                dz = max(s[2] - z, z - s[5], 0.0)
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            else:
+                dr = max(math.hypot(x - s[0], y - s[1]) - s[2], 0.0)
+                dz = max(s[3] - z, z - s[4], 0.0)
+                d = math.hypot(dr, dz)
+            best = min(best, d)
+        out[i] = best
     return out

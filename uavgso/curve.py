@@ -76,12 +76,13 @@ class Curve:
         lo, hi = self.u[j], self.u[j + 1]
         u = lo + (hi - lo) * (s - self.s[j]) / np.maximum(self.s[j + 1] - self.s[j], 1e-300)
         d1 = self.spline.derivative(1)
+        todo = np.arange(len(u))
         for _ in range(_NEWTON_STEPS):
-            err = self.s[j] + _arc(self.spline, lo, u) - s
-            speed = np.linalg.norm(d1(u), axis=1)
-            step = err / np.maximum(speed, 1e-300)
-            u = np.clip(u - step, lo, hi)
-            if np.max(np.abs(err)) < 1e-13 * (1.0 + self.length):
+            err = self.s[j[todo]] + _arc(self.spline, lo[todo], u[todo]) - s[todo]
+            speed = np.linalg.norm(d1(u[todo]), axis=1)
+            u[todo] = np.clip(u[todo] - err / np.maximum(speed, 1e-300), lo[todo], hi[todo])
+            todo = todo[np.abs(err) >= 1e-13 * (1.0 + self.length)]
+            if not len(todo):
                 break
         return u
 

@@ -4,17 +4,18 @@ The planners minimise the paper's cost over 6-connected grid paths, and Algorith
 axis-aligned detours. This stage, between the grid path and the trajectory, finds the flown polyline:
 
 - ``paper``: Algorithm 4's waypoints as they are (the paper's pipeline);
-- ``planned``: the planner's way round the obstacles, straightened: Lazy Theta* (``uavgso.anyangle``)
-  restricted to a tube of grid points around the grid path, then shortened (``uavgso.shorten``);
-- ``shortest`` (default): the shorter of ``planned`` and the same search over the whole grid, so the vehicle
-  may take another way round than the planner when that way is shorter.
+- ``shortest`` (default): Lazy Theta* (``uavgso.anyangle``) over the whole grid, then shortened
+  (``uavgso.shorten``): the vehicle may take another way round than the planner, where that is shorter;
+- ``planned``: the planner's way round the obstacles, straightened: the same search restricted to a tube of
+  grid points around the grid path, then shortened.
 
 Where it can, the flight path keeps ``flight.standoff_m`` from the inflated obstacles (it is searched and
 shortened among obstacles inflated by that much more): a polyline that touches an obstacle at a corner
 leaves the trajectory no room to round that corner, so it would have to slow almost to a stop there. The
 standoff shrinks to fit the start and the goal, and is dropped where a passage is too narrow for it. On maps
-with soft threat areas the length-only search would fly through them, so there the grid waypoints are
-shortened directly, spending no more metres inside threats than they do.
+with soft threat areas the length-only search would fly through them, so there (and, never seen, where no
+search finds a way) Algorithm 4's waypoints are shortened directly, spending no more metres inside threats
+than they do.
 
 Every leg of the result is free by ``World.segments_free`` in the planning world.
 """
@@ -49,10 +50,8 @@ class FlightPath:
 
     points: FloatArray  # (K, 3) ENU, start first, goal last
     mode: str  # shortest | planned | paper
-    source: str  # the candidate flown: "grid" (Algorithm 4), "planned" or "any-angle"
-    grid_waypoints: FloatArray  # Algorithm 4's waypoints of the grid path
-    standoff_m: float  # the standoff the flown candidate keeps (0 where none fitted)
-    candidates_m: dict[str, float]  # length of every candidate tried
+    source: str  # what was flown: "any-angle", "planned" (the tube search) or "grid" (Algorithm 4's waypoints)
+    standoff_m: float  # the standoff it keeps from the inflated obstacles (0 where none fitted)
     elapsed_s: float
 
     @property
@@ -60,9 +59,8 @@ class FlightPath:
         return polyline_length(self.points)
 
     def to_json(self) -> dict[str, object]:
-        return {"mode": self.mode, "source": self.source, "length_m": self.length_m,
-                "grid_waypoints_length_m": polyline_length(self.grid_waypoints), "standoff_m": self.standoff_m,
-                "candidates_m": dict(self.candidates_m), "elapsed_s": self.elapsed_s}
+        return {"mode": self.mode, "source": self.source, "length_m": self.length_m, "standoff_m": self.standoff_m,
+                "elapsed_s": self.elapsed_s}
 
 
 def _fitting_standoff(world: World, problem: PlanningProblem, standoff_m: float) -> float:
@@ -97,37 +95,33 @@ def flight_path(spec: MissionSpec, problem: PlanningProblem, result: PlanResult,
     """The polyline to fly for a planned grid path (see the module docstring)."""
     started = time.perf_counter()
     mode = mode or spec.flight.path
-    grid_wp = extract_waypoints(result.path, problem.world, start=problem.start, goal=problem.goal)
-    if mode == "paper":
-        return FlightPath(grid_wp, mode, "grid", grid_wp, 0.0, {"grid": polyline_length(grid_wp)},
-                          time.perf_counter() - started)
-    if mode not in ("planned", "shortest"):
+    if mode not in ("shortest", "planned", "paper"):
         raise ValueError(f"flight path mode must be shortest, planned or paper, got {mode!r}")
     world = problem.world
-    if world.threats:
-        pts = shorten(grid_wp, world)
-        return FlightPath(pts, mode, "planned", grid_wp, 0.0, {"planned": polyline_length(pts)},
-                          time.perf_counter() - started)
+
+    def done(points: FloatArray, source: str, standoff: float) -> FlightPath:
+        if not world.path_free(points):  # never seen: every candidate is certified by the reference test
+            raise PlanningError(f"{spec.name}: the flight path is not collision-free")
+        return FlightPath(points, mode, source, standoff, time.perf_counter() - started)
+
+    if mode == "paper" or world.threats:
+        grid_wp = extract_waypoints(result.path, world, start=problem.start, goal=problem.goal)
+        return done(grid_wp if mode == "paper" else shorten(grid_wp, world), "grid", 0.0)
     standoff = _fitting_standoff(world, problem, spec.flight.standoff_m)
-    tube = _tube(problem, result.path)
-    candidates: dict[str, tuple[FloatArray, float]] = {}
+    tube = None
     for margin in ((standoff, 0.0) if standoff > 0 else (0.0,)):
         if margin:
             search_world = World.from_spec(spec, margin=world.margin + margin)
             blocked = build_grid(spec, search_world).blocked
         else:
             search_world, blocked = world, problem.grid.blocked
-        found = {"planned": _search(problem, search_world, blocked | ~tube)}
-        if found["planned"] is None and margin == 0.0:
-            found["planned"] = shorten(grid_wp, world)  # the tube always holds the grid path itself
         if mode == "shortest":
-            found["any-angle"] = _search(problem, search_world, blocked)
-        candidates.update({k: (v, margin) for k, v in found.items() if v is not None and k not in candidates})
-        if len(candidates) == len(found):
-            break
-    lengths = {k: polyline_length(v) for k, (v, _) in candidates.items()}
-    source = min(lengths, key=lengths.get)
-    pts, margin = candidates[source]
-    if not world.path_free(pts):  # never seen: every candidate is certified by the reference test
-        raise PlanningError(f"{spec.name}: the flight path is not collision-free")
-    return FlightPath(pts, mode, source, grid_wp, margin, lengths, time.perf_counter() - started)
+            found = _search(problem, search_world, blocked)
+            if found is not None:
+                return done(found, "any-angle", margin)
+        tube = _tube(problem, result.path) if tube is None else tube
+        found = _search(problem, search_world, blocked | ~tube)
+        if found is not None:
+            return done(found, "planned", margin)
+    grid_wp = extract_waypoints(result.path, world, start=problem.start, goal=problem.goal)
+    return done(shorten(grid_wp, world), "grid", 0.0)  # (never seen) no search found its way

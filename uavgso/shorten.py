@@ -34,6 +34,7 @@ FloatArray = NDArray[np.float64]
 
 _HALVINGS = 20  # a blocked move retries at 1/2, 1/4, ... of the way, down to 2^-20
 _MIN_CUT_M = 1e-3  # corners are not cut closer than this to the vertex
+_CUT_GAIN = 1e-4  # nor for less than this share of the length (a wrap round a cylinder keeps few vertices)
 _THREAT_SLACK_M = 1e-9
 
 
@@ -233,7 +234,8 @@ def shorten(points: np.ndarray, world: World, *, rounds: int = 40, sweeps: int =
 
     Never longer than the input, every leg free by ``World.segments_free``, the same first and last points.
     Stops when a round (relax, prune, cut corners, relax, prune) gains less than ``rel_tol`` of the length
-    (plus 10 micrometres), or after ``rounds``; a round that fails the reference test is dropped.
+    (plus 10 micrometres), or after ``rounds``. Should the result ever fail the reference test, the input
+    is returned.
     """
     pts = np.ascontiguousarray(points, float)
     keep = np.ones(len(pts), dtype=bool)
@@ -244,20 +246,19 @@ def shorten(points: np.ndarray, world: World, *, rounds: int = 40, sweeps: int =
     obs = Obstacles.from_world(world)
     args = (obs.kernel, _threats(world))
     best = prune(pts, *args)
-    if not world.path_free(best):
-        best = pts  # (never seen) the kernels and the reference disagreed
     best_len = polyline_length(best)
     for _ in range(rounds):
         tol = rel_tol * best_len + 1e-5
         trial = best.copy()
         relax(trial, *args, sweeps, 0.1 * tol)
-        trial = cut_corners(prune(trial, *args), *args, 0.1 * tol)
+        trial = cut_corners(prune(trial, *args), *args, _CUT_GAIN * best_len)
         relax(trial, *args, sweeps, 0.1 * tol)
         trial = prune(trial, *args)
         trial_len = polyline_length(trial)
-        if trial_len >= best_len or not world.path_free(trial):
+        if trial_len >= best_len:
             break
+        gain = best_len - trial_len
         best, best_len = trial, trial_len
-        if trial_len > best_len - tol:
+        if gain < tol:
             break
-    return best
+    return best if world.path_free(best) else pts  # (never seen) the kernels and the reference disagreed

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from .certify import dense_samples, hermite_control_points, maxima, min_clearance, offending_segments
+from .certify import Maxima, dense_samples, hermite_control_points, maxima, min_clearance, offending_segments
 from .collide import Obstacles
 from .curve import Curve, control_polygon
 from .errors import PlanningError
@@ -39,9 +39,11 @@ from .trajectory import Trajectory, TrajectoryReport, limit_fields, samples_json
 FloatArray = NDArray[np.float64]
 
 _MARGIN = 0.995  # the time law aims this far below each limit
+_JERK_MARGIN = 0.97  # and this far below the jerk limit (it holds the jerk per step, the curve turns within it)
 _TABLE_STEP_M = 0.01  # arc length between the time law's table samples (and the curve's clearance samples)
 _MIN_REACH_M = 1e-3  # a corner that cannot be rounded within this reach is flown at rest
 _MAX_ROUNDS = 60
+_SHRINK = 0.75  # a corner whose rounding touches an obstacle rounds within this share of its reach next
 _DT_S = 0.02
 
 
@@ -66,7 +68,7 @@ class _Piece:
 
     def tables(self, cruise: float, vehicle: VehicleSpec) -> Tables:
         """The time law's limits along the curve (see ``uavgso.timelaw``), each a little below the vehicle's."""
-        accel, jerk = _MARGIN * vehicle.max_accel_m_s2, _MARGIN * vehicle.max_jerk_m_s3
+        accel, jerk = _MARGIN * vehicle.max_accel_m_s2, _JERK_MARGIN * vehicle.max_jerk_m_s3
         kappa = np.linalg.norm(self.c2, axis=1)
         w2 = np.sum((self.c3 + kappa[:, None] ** 2 * self.tangent) ** 2, axis=1)
         tz = self.tangent[:, 2]
@@ -112,7 +114,8 @@ def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s
             if np.any(bad) and b > a + 1:
                 hit |= set(_nearest_corner(piece.pos[1:][bad], np.arange(a + 1, b), wp).tolist())
         if not hit:
-            traj, bad_points = _timed(wp, pieces, world, vehicle, cruise, sample_spacing_m, sample_rate_hz)
+            traj, bad_points = _timed(wp, pieces, world, obstacles, vehicle, cruise, sample_spacing_m,
+                                      sample_rate_hz)
             if not len(bad_points):
                 break
             corners = np.flatnonzero(~rest)
@@ -122,24 +125,26 @@ def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s
         if not repair:
             raise PlanningError(f"smooth trajectory collides near {len(hit)} corner(s) and repair is off")
         for i in hit:
-            reach[i] *= 0.5
+            reach[i] *= _SHRINK
             halvings += 1
             rest[i] |= reach[i] < _MIN_REACH_M
     else:
         raise PlanningError("smooth trajectory repair did not converge")
     report = traj.report
-    return replace(traj, report=replace(report, inserted_knots=halvings, rest_waypoints=int(np.sum(rest[1:-1])),
-                                        repair_rounds=rounds))
+    rested = int(np.sum(rest[1:-1]))
+    return replace(traj, report=replace(report, inserted_knots=halvings, rest_waypoints=rested, repair_rounds=rounds,
+                                        stops=report.stops + rested))
 
 
-def _timed(wp: FloatArray, pieces: list, world: World, vehicle: VehicleSpec, cruise: float, spacing_m: float,
-           rate_hz: float) -> tuple[Trajectory, FloatArray]:
-    """The certified trajectory along the pieces, and the dense sample points where it collides."""
+def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float,
+           jerk: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int]:
+    """Knot times, positions, velocities, accelerations of the motion along the pieces, one after the
+    other, the times it passes nearest to each waypoint, and the stops the time law made on the way."""
     times, pos, vel, acc, route_times = [], [], [], [], np.zeros(len(wp))
-    offset = 0.0
+    offset, stops = 0.0, 0
     for a, b, piece in pieces:
         motion = plan_motion(piece.curve.length, piece.tables(cruise, vehicle), _MARGIN * vehicle.max_accel_m_s2,
-                             _MARGIN * vehicle.max_jerk_m_s3, _DT_S)
+                             jerk, _DT_S)
         p, v, ac = piece.states(motion)
         first = 0 if not times else 1  # the piece starts where the last one rested
         times.append(motion.t[first:] + offset)
@@ -149,28 +154,46 @@ def _timed(wp: FloatArray, pieces: list, world: World, vehicle: VehicleSpec, cru
         nearest = np.argmin(np.linalg.norm(piece.pos[None, :, :] - wp[a:b + 1, None, :], axis=2), axis=1)
         route_times[a:b + 1] = offset + np.interp(piece.s[nearest], motion.s, motion.t)
         offset += float(motion.t[-1])
+        stops += motion.stops
     t, p, v, ac = (np.concatenate(x) for x in (times, pos, vel, acc))
-    h = np.diff(t)
-    peaks = maxima(hermite_control_points(p, v, ac, h), h)
+    return t, p, v, ac, route_times, stops
+
+
+def _timed(wp: FloatArray, pieces: list, world: World, obstacles: Obstacles, vehicle: VehicleSpec, cruise: float,
+           spacing_m: float, rate_hz: float) -> tuple[Trajectory, FloatArray]:
+    """The certified trajectory along the pieces, and the dense sample points where it collides.
+
+    The time law holds the jerk per step while the curve turns within it, so the exact jerk can exceed
+    its target where the curvature changes fast: the law runs again (twice at most) with the target
+    lowered by the excess, which slows only where the jerk binds; what excess remains, and any of the
+    other limits, is removed by stretching all times by one factor."""
+    jerk = _JERK_MARGIN * vehicle.max_jerk_m_s3
+    for _ in range(3):
+        t, p, v, ac, route_times, stops = _knots(wp, pieces, vehicle, cruise, jerk)
+        h = np.diff(t)
+        peaks = maxima(hermite_control_points(p, v, ac, h), h)
+        if peaks.jerk <= vehicle.max_jerk_m_s3:
+            break
+        jerk *= 0.999 * vehicle.max_jerk_m_s3 / peaks.jerk
     ratio = max(1.0, peaks.speed / vehicle.max_speed_m_s, peaks.climb / vehicle.max_climb_m_s,
                 peaks.descent / vehicle.max_descent_m_s, math.sqrt(peaks.accel / vehicle.max_accel_m_s2),
                 math.cbrt(peaks.jerk / vehicle.max_jerk_m_s3))
     if ratio > 1.0:
         k = ratio * (1.0 + 1e-9)
         t, v, ac, route_times, h = t * k, v / k, ac / k**2, route_times * k, h * k
+        peaks = Maxima(peaks.speed / k, peaks.accel / k**2, peaks.jerk / k**3, peaks.climb / k, peaks.descent / k)
     ctrl = hermite_control_points(p, v, ac, h)
-    peaks = maxima(ctrl, h)
     dense = dense_samples(ctrl, h, spacing_m, rate_hz)
-    bad = offending_segments(dense, world, len(h))
+    bad = offending_segments(dense, world, len(h), obstacles)
     traj = Trajectory.from_knots(t, p, v, ac, waypoint_knots=np.zeros(0, np.int64), mode="smooth")
     traj = replace(traj, route=wp.copy(), route_times_s=route_times)
-    clearance, clearance_to = min_clearance(world, dense.pos)
+    clearance, clearance_to = min_clearance(world, dense.pos, Obstacles.from_world(world, raw=True))
     report = TrajectoryReport(
         mode="smooth", duration_s=traj.duration_s, max_speed_m_s=peaks.speed, max_accel_m_s2=peaks.accel,
         speed_limit_m_s=vehicle.max_speed_m_s, accel_limit_m_s2=vehicle.max_accel_m_s2, min_clearance_m=clearance,
         clearance_to=clearance_to, n_waypoints=len(wp), n_knots=len(t), inserted_knots=0, rest_waypoints=0,
         repair_rounds=0, dense_samples=len(dense.pos), max_sample_spacing_m=dense.spacing_m,
         max_chord_error_m=dense.chord_error_m, samples_10hz=samples_json(traj, 10.0), **limit_fields(peaks, vehicle),
-        length_m=float(np.sum(np.linalg.norm(np.diff(dense.pos, axis=0), axis=1))))
+        length_m=float(np.sum(np.linalg.norm(np.diff(dense.pos, axis=0), axis=1))), stops=stops)
     bad_points = dense.pos[np.isin(dense.seg, bad)] if len(bad) else np.zeros((0, 3))
     return replace(traj, report=report), bad_points

@@ -103,6 +103,7 @@ class TrajectoryReport:
     climb_limit_m_s: float = math.inf
     descent_limit_m_s: float = math.inf
     length_m: float = 0.0  # of the flown curve (the chords of the dense samples)
+    stops: int = 0  # interior points where the trajectory comes to rest (waypoints or not)
 
     @property
     def repairs(self) -> int:
@@ -136,7 +137,7 @@ class TrajectoryReport:
                            "jerk_m_s3": self.jerk_limit_m_s3, "climb_m_s": self.climb_limit_m_s,
                            "descent_m_s": self.descent_limit_m_s},
                 "certified_limits": list(self.certified_limits), "within_limits": self.within_limits,
-                "rest_waypoints": self.rest_waypoints}
+                "stops": self.stops}
 
 
 @dataclass(frozen=True, eq=False)
@@ -426,7 +427,8 @@ def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *
         rest_waypoints=rested, repair_rounds=rounds, dense_samples=len(dense.pos),
         max_sample_spacing_m=dense.spacing_m, max_chord_error_m=dense.chord_error_m,
         samples_10hz=samples_json(traj, 10.0), **limit_fields(peaks, vehicle),
-        length_m=float(np.sum(np.linalg.norm(np.diff(dense.pos, axis=0), axis=1))))
+        length_m=float(np.sum(np.linalg.norm(np.diff(dense.pos, axis=0), axis=1))),
+        stops=len(wp) - 2 if mode == "rest" else rested)
     return replace(traj, report=report)
 
 
