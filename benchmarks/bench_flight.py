@@ -45,11 +45,13 @@ from uavgso.trajectory import Trajectory, plan_trajectory
 from uavgso.waypoints import extract_waypoints
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
-DEFAULT_MISSIONS = ["map1", "map2", "map3", "forest-0", "urban-0", "narrow-0", "bugtrap-0", "large-0-m1"]
+DEFAULT_MISSIONS = ["map1", "map2", "map3", "forest-0", "urban-0", "narrow-0", "bugtrap-0", "large-0-m1",
+                    "flight/map1", "flight/map2", "flight/map3"]
 
 
 def mission(name: str) -> MissionSpec:
-    """A shipped mission (``map1``), a scenario (``forest-0``: name-seed) or one with a margin (``-m1``)."""
+    """A shipped mission (``map1``, ``flight/map1``), a scenario (``forest-0``: name-seed) or one with a margin
+    (``large-0-m1``)."""
     if (MISSIONS / f"{name}.yaml").exists():
         return load_mission(MISSIONS / f"{name}.yaml")
     base, _, margin = name.partition("-m")
@@ -173,6 +175,7 @@ class Row:
     flown_m: float
     bit_m: float | None
     planner_s: float
+    mgso_s: float
     flight_path_s: float
     traj_s: float
     duration_s: float
@@ -185,6 +188,7 @@ def measure(name: str, planner: str, bit_seconds: float, bit_runs: int) -> Row:
     spec = mission(name)
     problem = problem_for(spec, planner)
     result = solve(spec, planner, None, problem)
+    mgso_s = solve(spec, "mgso", None, problem_for(spec, "mgso")).elapsed_s
     fp = flight_path(spec, problem, result)
     started = time.perf_counter()
     traj = plan_trajectory(fp.points, problem.world, spec.vehicle, mode="smooth")
@@ -193,7 +197,7 @@ def measure(name: str, planner: str, bit_seconds: float, bit_runs: int) -> Row:
     found = [b for b in bits if b is not None]
     grid_wp = extract_waypoints(result.path, problem.world, start=problem.start, goal=problem.goal)
     return Row(name, result.cost.length_m, polyline_length(grid_wp), fp.length_m,
-               statistics.median(found) if found else None, result.elapsed_s, fp.elapsed_s, traj_s,
+               statistics.median(found) if found else None, result.elapsed_s, mgso_s, fp.elapsed_s, traj_s,
                traj.duration_s, ruckig_rest_to_rest(fp.points, spec.vehicle), toppra_nonstop(traj, spec.vehicle),
                traj)
 
@@ -204,12 +208,14 @@ def _f(x: float | None, fmt: str = ".2f") -> str:
 
 def tables(rows: list[Row], planner: str, bit_seconds: float, bit_runs: int) -> str:
     out = [f"| mission | grid path (`{planner}`) | Algorithm 4 waypoints | flown polyline | OMPL BIT* {bit_seconds:g} s, "
-           f"simplified (median of {bit_runs}) | flown / BIT* | planner s | flight path s |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|"]
+           f"simplified (median of {bit_runs}) | flown / BIT* | `{planner}` s | `mgso` s | flight path s | "
+           "`mgso` + flight path s |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         ratio = r.flown_m / r.bit_m if r.bit_m else None
         out.append(f"| {r.name} | {r.grid_m:.2f} m | {r.wp_m:.2f} m | {r.flown_m:.2f} m | {_f(r.bit_m)} m | "
-                   f"{_f(ratio, '.3f')} | {r.planner_s:.3f} | {r.flight_path_s:.3f} |")
+                   f"{_f(ratio, '.3f')} | {r.planner_s:.3f} | {r.mgso_s:.3f} | {r.flight_path_s:.3f} | "
+                   f"{r.mgso_s + r.flight_path_s:.3f} |")
     out += ["", "| mission | smooth trajectory | ruckig rest-to-rest | smooth / rest-to-rest | toppra non-stop, own curve "
             "| smooth / toppra | build s | max speed / accel / jerk | max climb / descent | min clearance | stops |",
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]

@@ -91,3 +91,44 @@ def test_usage_errors_exit_2(capsys):
     assert run(capsys, "plan")[0] == 2
     assert run(capsys, "plan", str(MISSIONS / "map1.yaml"), "--planner", "astar")[0] == 2
     assert run(capsys)[0] == 2
+
+
+def test_plan_json_adds_the_flight_path_and_the_trajectory_certificate(capsys):
+    code, out, err = run(capsys, "plan", str(MISSIONS / "map2.yaml"), "--json", "--planner", "optimal")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["paper_cost"] == d["cost"]["total"] and d["grid_path_length_m"] == d["cost"]["length_m"]
+    wps = np.array(d["waypoints"])
+    assert d["flown_length_m"] == pytest.approx(float(np.sum(np.linalg.norm(np.diff(wps, axis=0), axis=1))), abs=1e-5)
+    assert d["flown_length_m"] < d["grid_path_length_m"]
+    fp = d["flight_path"]
+    assert fp["mode"] == "shortest" and fp["length_m"] == d["flown_length_m"] and fp["standoff_m"] > 0
+    traj = d["trajectory"]
+    assert traj["mode"] == "smooth" and traj["within_limits"] is True and traj["stops"] == 0
+    assert traj["certified_limits"] == ["speed", "accel", "jerk", "climb", "descent"]
+    vehicle = load_mission(MISSIONS / "map2.yaml").vehicle
+    assert traj["limits"]["jerk_m_s3"] == vehicle.max_jerk_m_s3
+    assert traj["max_jerk_m_s3"] <= vehicle.max_jerk_m_s3 and traj["max_descent_m_s"] <= vehicle.max_descent_m_s
+    world = World.from_spec(load_mission(MISSIONS / "map2.yaml"))
+    assert world.path_free(wps) and world.points_free(np.array(traj["samples"])[:, 1:]).all()
+
+
+def test_plan_with_the_papers_pipeline(tmp_path, capsys):
+    f = _write(tmp_path, flight={"path": "paper", "trajectory": "paper"})
+    code, out, err = run(capsys, "plan", f, "--json", *FAST)
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["flight_path"]["source"] == "grid" and d["trajectory"]["mode"] == "rest"
+    assert d["trajectory"]["stops"] == len(d["waypoints"]) - 2
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"flight": {"trajectory": "spline"}}, "flight.trajectory"),
+    ({"flight": {"path": "straight"}}, "flight.path"),
+    ({"flight": {"standoff_m": -1}}, "flight.standoff_m"),
+    ({"vehicle": {"max_jerk_m_s3": 0}}, "vehicle.max_jerk_m_s3"),
+    ({"vehicle": {"max_descent_m_s": -1}}, "vehicle.max_descent_m_s"),
+])
+def test_bad_flight_and_vehicle_keys_are_one_line_errors(tmp_path, capsys, changes, words):
+    rc, _, err = run(capsys, "plan", _write(tmp_path, **changes))
+    assert rc == 2 and words in err and err.count("\n") == 1

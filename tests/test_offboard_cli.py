@@ -52,7 +52,7 @@ def one_line_error(err: str) -> str:
 def test_fly_a_saved_plan_prints_the_report(capsys, map1_flight, plan_json):
     fake, sim = sim_at_start(map1_flight, "px4")
     with fake:
-        code = main(fly_args(fake, "--plan-json", str(plan_json), "--trajectory", "blend"))
+        code = main(fly_args(fake, "--plan-json", str(plan_json), "--trajectory", "smooth"))
     out, err = capsys.readouterr()
     assert code == 0, err
     assert "offboard flight (pymavlink, px4): completed" in out

@@ -12,7 +12,9 @@ axis-aligned detours. This stage, between the grid path and the trajectory, find
 Where it can, the flight path keeps ``flight.standoff_m`` from the inflated obstacles (it is searched and
 shortened among obstacles inflated by that much more): a polyline that touches an obstacle at a corner
 leaves the trajectory no room to round that corner, so it would have to slow almost to a stop there. The
-standoff shrinks to fit the start and the goal, and is dropped where a passage is too narrow for it. On maps
+standoff shrinks to fit the start and the goal, and where a passage is too narrow for it the path keeps a
+quarter, a sixteenth, or at least a tenth of a millimetre (so that waypoints rounded to micrometres, as in
+JSON, stay free). On maps
 with soft threat areas the length-only search would fly through them, so there (and, never seen, where no
 search finds a way) Algorithm 4's waypoints are shortened directly, spending no more metres inside threats
 than they do.
@@ -42,6 +44,7 @@ from .waypoints import extract_waypoints
 FloatArray = NDArray[np.float64]
 
 _TUBE_CELLS = 3  # the planned route's tube: grid points within this many steps of the grid path
+_ROUNDING_M = 1e-4  # the least room a flight path keeps where it can
 
 
 @dataclass(frozen=True)
@@ -63,8 +66,8 @@ class FlightPath:
                 "elapsed_s": self.elapsed_s}
 
 
-def _fitting_standoff(world: World, problem: PlanningProblem, standoff_m: float) -> float:
-    """The standoff, shrunk so that the start and the goal stay outside the grown obstacles."""
+def _fitting(world: World, problem: PlanningProblem, standoff_m: float) -> float:
+    """A standoff shrunk so that the start and the goal stay outside the grown obstacles."""
     if standoff_m <= 0 or not world.inflated:
         return 0.0
     ends = np.vstack([problem.start, problem.goal])
@@ -107,9 +110,11 @@ def flight_path(spec: MissionSpec, problem: PlanningProblem, result: PlanResult,
     if mode == "paper" or world.threats:
         grid_wp = extract_waypoints(result.path, world, start=problem.start, goal=problem.goal)
         return done(grid_wp if mode == "paper" else shorten(grid_wp, world), "grid", 0.0)
-    standoff = _fitting_standoff(world, problem, spec.flight.standoff_m)
     tube = None
-    for margin in ((standoff, 0.0) if standoff > 0 else (0.0,)):
+    # the standoff, else a quarter or a sixteenth of it, else a tenth of a millimetre (so that waypoints
+    # rounded to micrometres, as in JSON, stay free)
+    standoff = spec.flight.standoff_m
+    for margin in dict.fromkeys(_fitting(world, problem, m) for m in (standoff, standoff / 4, standoff / 16, _ROUNDING_M)):
         if margin:
             search_world = World.from_spec(spec, margin=world.margin + margin)
             blocked = build_grid(spec, search_world).blocked

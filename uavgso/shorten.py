@@ -1,7 +1,7 @@
 """Continuous shortening of a collision-free polyline: the taut string through the same free space.
 
 The grid path's waypoints (Algorithm 4) only ever turn at grid points, so a route that runs diagonally
-among the obstacles keeps the staircase's detours. Three moves, each of which can only shorten the polyline
+among the obstacles keeps the staircase's detours. Four moves, each of which can only shorten the polyline
 and keeps every leg free by the exact segment test, are repeated until the length stops falling:
 
 1. **line-of-sight pruning**: from each kept vertex, jump to the farthest later vertex it sees;
@@ -10,7 +10,9 @@ and keeps every leg free by the exact segment test, are repeated until the lengt
    obstacle's edge or face can slide along it) to the point of that line that minimises |a - v| + |v - b|,
    or, where that point is not free, to the largest free fraction of the way there (halving the step). The
    sum is convex along a line, so every accepted move shortens;
-3. **corner cutting**: a vertex whose neighbours do not see each other is replaced by two points on its legs
+3. **pair merging**: two neighbouring vertices become one where their outer legs, extended, meet, if that is
+   free and shorter (two vertices straddling an obstacle's edge block each other's moves onto it);
+4. **corner cutting**: a vertex whose neighbours do not see each other is replaced by two points on its legs
    as far from it as the cut between them stays free (triangle inequality: shorter), which lets a path that
    wraps around a cylinder gain the vertices it needs.
 
@@ -36,6 +38,7 @@ _HALVINGS = 20  # a blocked move retries at 1/2, 1/4, ... of the way, down to 2^
 _MIN_CUT_M = 1e-3  # corners are not cut closer than this to the vertex
 _CUT_GAIN = 1e-4  # nor for less than this share of the length (a wrap round a cylinder keeps few vertices)
 _THREAT_SLACK_M = 1e-9
+_DIRS = np.eye(3)  # lines a vertex slides along besides the one towards its chord: the axes
 
 
 @njit(cache=True)
@@ -137,7 +140,7 @@ def relax(pts, geo, threats, sweeps, tol):
             a, b = pts[i - 1], pts[i + 1]
             f0 = _dist(pts, i - 1, pts, i) + _dist(pts, i, pts, i + 1)
             t0 = _threat(pts, i - 1, pts, i, threats) + _threat(pts, i, pts, i + 1, threats)
-            for m in range(4):
+            for m in range(1 + len(_DIRS)):
                 v[:] = pts[i]
                 if m == 0:  # towards the nearest point of the chord a-b
                     cx, cy, cz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -150,8 +153,7 @@ def relax(pts, geo, threats, sweeps, tol):
                         continue
                     e /= norm
                 else:
-                    e[:] = 0.0
-                    e[m - 1] = 1.0
+                    e[:] = _DIRS[m - 1]
                 t = _line_min(v, e, a, b)
                 if abs(t) <= 1e-12:
                     continue
@@ -180,6 +182,43 @@ def relax(pts, geo, threats, sweeps, tol):
         active[1:] |= moved[:-1]
         active[:-1] |= moved[1:]
     return sweeps
+
+
+@njit(cache=True)
+def merge_pairs(pts, geo, threats):
+    """Replace two neighbouring vertices by one where their outer legs, extended, nearly meet (the middle of
+    the shortest segment between the two lines) and that is free and shorter: two vertices that straddle an
+    obstacle's edge, each blocking the other's move onto it, become one on the edge."""
+    n = len(pts)
+    keep = np.ones(n, np.bool_)
+    out = pts.copy()
+    c = np.empty((1, 3))
+    i = 1
+    while i < n - 2:
+        p0, p1, p2, p3 = out[i - 1], out[i], out[i + 1], out[i + 2]
+        d1, d2, w = p1 - p0, p2 - p3, p0 - p3
+        aa, bb, cc = d1 @ d1, d1 @ d2, d2 @ d2
+        dd, ee = d1 @ w, d2 @ w
+        den = aa * cc - bb * bb
+        if den > 1e-12 * aa * cc:
+            s1 = (bb * ee - cc * dd) / den
+            s2 = (aa * ee - bb * dd) / den
+            if s1 > 0.0 and s2 > 0.0:
+                c[0] = 0.5 * ((p0 + s1 * d1) + (p3 + s2 * d2))
+                old = _dist(out, i - 1, out, i) + _dist(out, i, out, i + 1) + _dist(out, i + 1, out, i + 2)
+                new = _dist(out, i - 1, c, 0) + _dist(c, 0, out, i + 2)
+                t_old = (_threat(out, i - 1, out, i, threats) + _threat(out, i, out, i + 1, threats)
+                         + _threat(out, i + 1, out, i + 2, threats))
+                if (new < old - 1e-12 and _free(out, i - 1, c, 0, geo) and _free(c, 0, out, i + 2, geo)
+                        and _threat(out, i - 1, c, 0, threats) + _threat(c, 0, out, i + 2, threats)
+                        <= t_old + _THREAT_SLACK_M):
+                    out[i] = c[0]
+                    out[i + 1] = c[0]
+                    keep[i + 1] = False
+                    i += 2
+                    continue
+        i += 1
+    return out[keep].copy()
 
 
 @njit(cache=True)
@@ -233,7 +272,7 @@ def shorten(points: np.ndarray, world: World, *, rounds: int = 40, sweeps: int =
     """The polyline through ``points`` (n, 3; every leg free) made as short as the moves allow.
 
     Never longer than the input, every leg free by ``World.segments_free``, the same first and last points.
-    Stops when a round (relax, prune, cut corners, relax, prune) gains less than ``rel_tol`` of the length
+    Stops when a round (relax, prune, merge pairs, cut corners, relax, prune) gains less than ``rel_tol`` of the length
     (plus 10 micrometres), or after ``rounds``. Should the result ever fail the reference test, the input
     is returned.
     """
@@ -251,7 +290,7 @@ def shorten(points: np.ndarray, world: World, *, rounds: int = 40, sweeps: int =
         tol = rel_tol * best_len + 1e-5
         trial = best.copy()
         relax(trial, *args, sweeps, 0.1 * tol)
-        trial = cut_corners(prune(trial, *args), *args, _CUT_GAIN * best_len)
+        trial = cut_corners(merge_pairs(prune(trial, *args), *args), *args, _CUT_GAIN * best_len)
         relax(trial, *args, sweeps, 0.1 * tol)
         trial = prune(trial, *args)
         trial_len = polyline_length(trial)

@@ -4,8 +4,10 @@
    corner inside it, as wide as a corner's reach allows (initially the distance to take a turn at travel
    speed, ``cruise^2 / max_accel``).
 2. **Clearance**: the curve is sampled every centimetre and every chord is tested exactly; where it touches an
-   inflated obstacle, the reach of the nearest corner halves, and a corner that cannot be rounded even within
-   a millimetre is flown at rest (the curve is split there).
+   inflated obstacle, the reach of the nearest corner shrinks by a quarter, and a corner that cannot be
+   rounded even within 2 cm is flown at rest (the curve is split there). A corner whose rounding
+   comes within a centimetre of an obstacle shrinks too, down to a reach of 5 cm, so that setpoints in
+   float32 or another frame are still free.
 3. **Time law** (``uavgso.timelaw``): the jerk-limited, greedy-with-guaranteed-braking motion along the curve
    from rest to rest, within the travel speed (``cruise_speed_m_s``), the climb and descent speeds, the
    acceleration and the jerk (norms of the 3-D vectors).
@@ -15,7 +17,8 @@
 5. **Certification** (``uavgso.certify``): the exact maxima of speed, acceleration, jerk, climb and descent of
    those quintics; if any exceeds its limit (the time law works on tables, a little below the limits), all
    times stretch by the one factor that brings the worst back to its limit (the same curve, speed / k,
-   acceleration / k^2, jerk / k^3). Then dense samples (<= 2 cm, <= 5 ms, within 1 mm of their chords) and
+   acceleration / k^2, jerk / k^3); a jerk excess up to 30 % first has the time law run again with its jerk
+   target lowered by the excess, which slows only where the jerk binds. Then dense samples (<= 2 cm, <= 5 ms, within 1 mm of their chords) and
    ``World.segments_free`` on every chord; a hit sends the nearest corner back to step 2.
 """
 
@@ -41,9 +44,12 @@ FloatArray = NDArray[np.float64]
 _MARGIN = 0.995  # the time law aims this far below each limit
 _JERK_MARGIN = 0.97  # and this far below the jerk limit (it holds the jerk per step, the curve turns within it)
 _TABLE_STEP_M = 0.01  # arc length between the time law's table samples (and the curve's clearance samples)
-_MIN_REACH_M = 1e-3  # a corner that cannot be rounded within this reach is flown at rest
+_MIN_REACH_M = 0.02  # a corner that cannot be rounded within this reach is flown at rest
+_RETIME_UP_TO = 1.3  # the time law runs again for a jerk excess up to this factor
 _MAX_ROUNDS = 60
 _SHRINK = 0.75  # a corner whose rounding touches an obstacle rounds within this share of its reach next
+_ROOM_M = 0.01  # and so does one whose rounding comes closer than this, down to a reach of _ROOMY_REACH_M,
+_ROOMY_REACH_M = 0.05  # so that what the vehicle is sent (float32 setpoints, other frames) is still free
 _DT_S = 0.02
 
 
@@ -101,6 +107,7 @@ def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s
     docstring. ``speed_m_s`` is the travel speed. PlanningError if repair is off and the curve collides."""
     cruise = min(float(speed_m_s), vehicle.max_speed_m_s) * _MARGIN
     obstacles = Obstacles.from_world(world)
+    roomy = Obstacles.from_world(replace(world, inflated=tuple(o.inflated(_ROOM_M) for o in world.inflated)))
     reach = np.full(len(wp), cruise**2 / vehicle.max_accel_m_s2)
     rest = np.zeros(len(wp), dtype=bool)
     rest[[0, -1]] = True
@@ -110,9 +117,13 @@ def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s
         pieces = [(int(a), int(b), _Piece.build(wp[a:b + 1], reach[a:b + 1])) for a, b in zip(stops[:-1], stops[1:])]
         hit: set[int] = set()
         for a, b, piece in pieces:
+            if b == a + 1:
+                continue  # a straight leg, free
             bad = ~obstacles.segments_free(piece.pos[:-1], piece.pos[1:])
-            if np.any(bad) and b > a + 1:
-                hit |= set(_nearest_corner(piece.pos[1:][bad], np.arange(a + 1, b), wp).tolist())
+            hit |= set(_nearest_corner(piece.pos[1:][bad], np.arange(a + 1, b), wp).tolist())
+            close = ~roomy.segments_free(piece.pos[:-1], piece.pos[1:]) & ~bad
+            near = _nearest_corner(piece.pos[1:][close], np.arange(a + 1, b), wp)
+            hit |= {int(i) for i in near if reach[i] * _SHRINK >= _ROOMY_REACH_M}
         if not hit:
             traj, bad_points = _timed(wp, pieces, world, obstacles, vehicle, cruise, sample_spacing_m,
                                       sample_rate_hz)
@@ -143,8 +154,11 @@ def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float,
     times, pos, vel, acc, route_times = [], [], [], [], np.zeros(len(wp))
     offset, stops = 0.0, 0
     for a, b, piece in pieces:
-        motion = plan_motion(piece.curve.length, piece.tables(cruise, vehicle), _MARGIN * vehicle.max_accel_m_s2,
-                             jerk, _DT_S)
+        try:
+            motion = plan_motion(piece.curve.length, piece.tables(cruise, vehicle), _MARGIN * vehicle.max_accel_m_s2,
+                                 jerk, _DT_S)
+        except RuntimeError as exc:  # never seen since the law restarts from rest where it must stop
+            raise PlanningError(f"smooth trajectory: {exc}") from None
         p, v, ac = piece.states(motion)
         first = 0 if not times else 1  # the piece starts where the last one rested
         times.append(motion.t[first:] + offset)
@@ -164,16 +178,16 @@ def _timed(wp: FloatArray, pieces: list, world: World, obstacles: Obstacles, veh
     """The certified trajectory along the pieces, and the dense sample points where it collides.
 
     The time law holds the jerk per step while the curve turns within it, so the exact jerk can exceed
-    its target where the curvature changes fast: the law runs again (twice at most) with the target
-    lowered by the excess, which slows only where the jerk binds; what excess remains, and any of the
-    other limits, is removed by stretching all times by one factor."""
+    its target where the curvature changes fast: for an excess up to _RETIME_UP_TO the law runs again
+    (twice at most) with the target lowered by the excess, which slows only where the jerk binds; what
+    excess remains, and any of the other limits, is removed by stretching all times by one factor."""
     jerk = _JERK_MARGIN * vehicle.max_jerk_m_s3
     for _ in range(3):
         t, p, v, ac, route_times, stops = _knots(wp, pieces, vehicle, cruise, jerk)
         h = np.diff(t)
         peaks = maxima(hermite_control_points(p, v, ac, h), h)
-        if peaks.jerk <= vehicle.max_jerk_m_s3:
-            break
+        if not vehicle.max_jerk_m_s3 < peaks.jerk <= _RETIME_UP_TO * vehicle.max_jerk_m_s3:
+            break  # within the limit, or far off it (a corner too tight: the stretch below is cheaper)
         jerk *= 0.999 * vehicle.max_jerk_m_s3 / peaks.jerk
     ratio = max(1.0, peaks.speed / vehicle.max_speed_m_s, peaks.climb / vehicle.max_climb_m_s,
                 peaks.descent / vehicle.max_descent_m_s, math.sqrt(peaks.accel / vehicle.max_accel_m_s2),

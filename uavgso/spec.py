@@ -163,7 +163,6 @@ class MissionCompileSpec(_Model):
     fence: bool = True
 
 
-FLIGHT_PATHS = ("shortest", "planned", "paper")
 TRAJECTORY_MODES = ("smooth", "blend", "rest", "paper")  # "paper" is "rest", the paper's quintic
 
 

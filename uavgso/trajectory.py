@@ -58,12 +58,12 @@ from .certify import (Maxima, dense_samples, derivative_control_points, hermite_
                       min_clearance, offending_segments, peak_norm)
 from .errors import PlanningError
 from .geometry import EPS, World
-from .spec import VehicleSpec
+from .spec import TRAJECTORY_MODES, VehicleSpec
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-MODES = ("smooth", "blend", "rest", "paper")  # "paper" is "rest": the paper's quintic, at rest at every waypoint
+MODES = TRAJECTORY_MODES  # smooth, blend, rest, and paper: the same as rest, the paper's quintic
 ALIASES = {"paper": "rest"}
 REST_PEAK_SPEED = 1.875  # max of s'(tau) for s = 10 tau^3 - 15 tau^4 + 6 tau^5
 REST_PEAK_ACCEL = 10.0 / math.sqrt(3.0)  # max |s''(tau)|, 5.7735

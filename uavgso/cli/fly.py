@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from ..errors import Terminated, UsageError, interrupted_exit_code
+from ..spec import TRAJECTORY_MODES
 from .link_cmds import CONNECTION_HELP
 from .plan import add_planner_options, planner_overrides
 from .status_line import StatusLine
@@ -101,10 +102,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--takeoff-m", type=float, metavar="M",
                    help="with --arm: take off to this height above home (default: the start's height, at least "
                         "1 m); the lead-in then flies to the start")
-    p.add_argument("--trajectory", choices=("blend", "rest"), default="rest", metavar="blend|rest",
-                   help="rest (default): stop at every waypoint, the paper's quintic, exactly on the straight legs; "
-                        "blend: through the waypoints without stopping, as 'uavgso plan' reports it (on PX4 SITL "
-                        "the vehicle overshot blended corners by half a metre)")
+    p.add_argument("--trajectory", choices=TRAJECTORY_MODES, metavar="|".join(TRAJECTORY_MODES),
+                   help="the trajectory flown (default: the mission's flight.trajectory, smooth unless it says "
+                        "otherwise): smooth, time-optimal and jerk-limited through the flight path without "
+                        "stopping, its corners rounded clear of the inflated obstacles; blend, the earlier non-stop "
+                        "quintic (on PX4 SITL the vehicle overshot its corners by half a metre); rest or paper, the "
+                        "paper's quintic, stopping at every waypoint, exactly on the straight legs")
     p.add_argument("--accel", action=argparse.BooleanOptionalAction, default=True,
                    help="send acceleration feed-forward too (default; --no-accel: position and velocity only)")
     p.add_argument("--corridor-m", type=float, metavar="M",
@@ -168,9 +171,10 @@ def trajectory_from_json(spec: Any, path: Path) -> tuple[Any, Any]:
     if waypoints.ndim != 2 or waypoints.shape[1] != 3:
         raise UsageError(f"{path}: waypoints must be a list of [x, y, z]")
     world = World.from_spec(spec)
-    trajectory = plan_trajectory(waypoints, world, spec.vehicle)
+    trajectory = plan_trajectory(waypoints, world, spec.vehicle, mode=spec.flight.trajectory)
     saved = (data.get("trajectory") or {}).get("duration_s")
-    if saved is not None and abs(float(saved) - trajectory.duration_s) > 1e-6:
+    # (the waypoints come back rounded to micrometres: the smooth time law may then differ by milliseconds)
+    if saved is not None and abs(float(saved) - trajectory.duration_s) > 1e-6 + 1e-3 * trajectory.duration_s:
         log.warning("the rebuilt trajectory lasts %.3f s, the saved one %.3f s (different limits?)",
                     trajectory.duration_s, float(saved))
     return world, trajectory
@@ -213,6 +217,7 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
         except ValueError:
             raise UsageError(f"--yaw must be 'path' or a number of degrees, got {args.yaw!r}") from None
     from ..offboard.correction import CorrectionOptions
+    from ..trajectory import ALIASES
 
     if not (args.correction_gain >= 0 and math.isfinite(args.correction_gain)):
         raise UsageError(f"--correction-gain must be a finite number >= 0, got {args.correction_gain:g}")
@@ -221,7 +226,7 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
                             correction=CorrectionOptions(gain_per_s=args.correction_gain))
     return FlightOptions(stream=stream, arm=args.arm, yaw=yaw, acceleration=args.accel, origin=args.origin,
                          max_lead_in_m=args.max_lead_in_m, corridor_m=args.corridor_m, takeoff_height_m=args.takeoff_m,
-                         trajectory_mode=args.trajectory)
+                         trajectory_mode=ALIASES.get(args.trajectory, args.trajectory))
 
 
 def print_report(report: Any, safety_margin_m: float, as_json: bool) -> int:

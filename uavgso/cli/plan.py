@@ -28,7 +28,8 @@ def planner_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="plan a collision-free path and trajectory for a mission file",
-                       description="Plan a mission: grid path, waypoints (Algorithm 4) and a quintic trajectory.",
+                       description="Plan a mission: grid path, the flight path (near-shortest, or Algorithm 4's "
+                                   "waypoints) and a certified trajectory.",
                        epilog="example: uavgso plan missions/map1.yaml --planner mgso --seed 3 --json")
     p.add_argument("mission", help="mission YAML file")
     add_planner_options(p)
@@ -46,10 +47,18 @@ def result_json(r: PlanResult) -> dict[str, Any]:
 
 
 def pipeline_json(out: PipelineResult) -> dict[str, Any]:
+    """The JSON contract: the planner's fields, the flown waypoints, the trajectory; and, added by issue 10,
+    the paper's cost of the grid path beside the flown polyline's length, how the flight path was found and
+    the trajectory's certificate (mode, jerk and vertical maxima, limits)."""
     d = result_json(out.result)
     d["mission"] = out.spec.name
     d["waypoints"] = out.waypoints.round(6).tolist()
-    d["trajectory"] = out.trajectory.report.to_json()
+    rep = out.trajectory.report
+    d["trajectory"] = rep.to_json() | rep.details_json()
+    d["paper_cost"] = out.result.cost.total
+    d["grid_path_length_m"] = out.result.cost.length_m
+    d["flown_length_m"] = out.flight.length_m
+    d["flight_path"] = out.flight.to_json()
     return d
 
 
@@ -58,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
     problem = problem_for(spec, args.planner)
     result = solve(spec, args.planner, args.seed, problem, **planner_overrides(args))
     if not result.reached and args.json:  # scripts still get the (incomplete) result; the exit code says 6
-        print(json.dumps(result_json(result) | {"mission": spec.name, "waypoints": [], "trajectory": None}))
+        print(json.dumps(result_json(result) | {"mission": spec.name, "waypoints": [], "trajectory": None,
+                                                "paper_cost": result.cost.total,
+                                                "grid_path_length_m": result.cost.length_m, "flown_length_m": None,
+                                                "flight_path": None}))
     out = smooth(spec, problem, result)
     if args.json:
         print(json.dumps(pipeline_json(out)))
@@ -68,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
           f"(fuel {r.cost.fuel:.2f}, turns {r.cost.turns}, end {r.cost.end:.2f}"
           f"{f', threat {r.cost.threat:.2f}' if r.cost.threat else ''}), {len(r.path)} grid points, "
           f"{r.evaluations} evaluations, {r.elapsed_s:.2f} s")
-    print(f"  {len(out.waypoints)} waypoints; trajectory {rep.duration_s:.1f} s, max speed "
-          f"{rep.max_speed_m_s:.2f} m/s, max accel {rep.max_accel_m_s2:.2f} m/s^2, min clearance "
-          f"{rep.min_clearance_m:.2f} m", file=sys.stdout)
+    print(f"  {len(out.waypoints)} waypoints ({out.flight.mode} flight path, {out.flight.length_m:.2f} m flown, grid "
+          f"path {r.cost.length_m:.2f} m); {rep.mode} trajectory {rep.duration_s:.1f} s, max speed "
+          f"{rep.max_speed_m_s:.2f} m/s, max accel {rep.max_accel_m_s2:.2f} m/s^2, max jerk {rep.max_jerk_m_s3:.2f} "
+          f"m/s^3, min clearance {rep.min_clearance_m:.2f} m", file=sys.stdout)
     return 0

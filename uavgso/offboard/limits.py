@@ -113,10 +113,18 @@ def read_limits(autopilot: str, read: Callable[[list[str]], Mapping[str, float]]
 
 
 def flight_vehicle(vehicle: VehicleSpec, limits: VehicleLimits) -> VehicleSpec:
-    """The mission's vehicle limits lowered to what the vehicle allows (cruise never above the cap)."""
+    """The mission's vehicle limits lowered to what the vehicle allows (cruise never above the cap; the jerk,
+    climb and descent limits, which only the smooth trajectory is held to, each to the vehicle's own)."""
     speed = limits.speed_m_s
     cap = min(vehicle.max_speed_m_s, speed) if speed is not None else vehicle.max_speed_m_s
     known = limits.any_accel_m_s2
-    accel = vehicle.max_accel_m_s2 if known is None else min(vehicle.max_accel_m_s2, known)
-    return vehicle.model_copy(update={"max_speed_m_s": cap, "cruise_speed_m_s": min(vehicle.cruise_speed_m_s, cap),
-                                      "max_accel_m_s2": accel})
+
+    def lowered(value: float, own: float | None) -> float:
+        return value if own is None else min(value, own)
+
+    return vehicle.model_copy(update={
+        "max_speed_m_s": cap, "cruise_speed_m_s": min(vehicle.cruise_speed_m_s, cap),
+        "max_accel_m_s2": lowered(vehicle.max_accel_m_s2, known),
+        "max_jerk_m_s3": lowered(vehicle.max_jerk_m_s3, limits.jerk_m_s3),
+        "max_climb_m_s": lowered(vehicle.max_climb_m_s, limits.climb_m_s),
+        "max_descent_m_s": lowered(vehicle.max_descent_m_s, limits.descent_m_s)})
