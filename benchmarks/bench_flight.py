@@ -6,7 +6,7 @@ For each mission (the paper's maps 1-3, seed 0 of the generated scenarios, the 2
 
 - lengths: Algorithm 4's waypoint polyline of the planner's grid path, the flown polyline
   (``uavgso.flightpath``, ``flight.path: shortest``), and OMPL's BIT* given ``--bit-seconds`` then
-  simplified (median of ``--bit-runs`` seeds), searching the same inflated obstacles with the same exact
+  simplified (median of ``--bit-runs`` runs; OMPL is seeded once, before the first), searching the same inflated obstacles with the same exact
   segment test (the compiled one of ``uavgso.collide``) as its motion validator;
 - times: the planner's, the flight path stage's (any-angle searches and shortening), and the trajectory's;
 - the smooth trajectory's duration against (a) ruckig rest-to-rest: one time-optimal jerk-limited profile per
@@ -20,6 +20,7 @@ For each mission (the paper's maps 1-3, seed 0 of the generated scenarios, the 2
 
     python benchmarks/bench_flight.py                       # every mission, markdown table on stdout
     python benchmarks/bench_flight.py --missions map1 map2 --bit-runs 1 --bit-seconds 2
+    python benchmarks/bench_flight.py --bit-runs 0 --jerk 8   # trajectories only, at another jerk limit
 
 OMPL, ruckig and toppra are the ``bench`` extra: ``pip install 'uavgso[bench]'``.
 """
@@ -65,7 +66,8 @@ def bitstar_length(world: World, start, goal, seconds: float, seed: int) -> floa
     from ompl import base as ob, geometric as og, util as ou
 
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
-    ou.RNG.setSeed(seed)
+    if seed == 0:  # OMPL takes a seed only before its first sample, so runs after the first are not repeatable
+        ou.RNG.setSeed(1)
     kernel = Obstacles.from_world(world).kernel
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
@@ -184,8 +186,10 @@ class Row:
     traj: Trajectory
 
 
-def measure(name: str, planner: str, bit_seconds: float, bit_runs: int) -> Row:
+def measure(name: str, planner: str, bit_seconds: float, bit_runs: int, jerk: float | None = None) -> Row:
     spec = mission(name)
+    if jerk is not None:
+        spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"max_jerk_m_s3": jerk})})
     problem = problem_for(spec, planner)
     result = solve(spec, planner, None, problem)
     mgso_s = solve(spec, "mgso", None, problem_for(spec, "mgso")).elapsed_s
@@ -235,11 +239,12 @@ def main() -> None:
     ap.add_argument("--planner", default="optimal", help="grid planner (default optimal, as in issue 10's table)")
     ap.add_argument("--bit-seconds", type=float, default=5.0)
     ap.add_argument("--bit-runs", type=int, default=3)
+    ap.add_argument("--jerk", type=float, help="every vehicle's max_jerk_m_s3 instead of the mission's")
     args = ap.parse_args()
     measure("map1", args.planner, 0.1, 0)  # compile the kernels before timing anything
     rows = []
     for name in args.missions:
-        rows.append(measure(name, args.planner, args.bit_seconds, args.bit_runs))
+        rows.append(measure(name, args.planner, args.bit_seconds, args.bit_runs, args.jerk))
         r = rows[-1]
         print(f"# {name}: flown {r.flown_m:.2f} m, BIT* {_f(r.bit_m)} m, smooth {r.duration_s:.2f} s, rest-to-rest "
               f"{r.rest_s:.2f} s, toppra {_f(r.toppra_s)} s", flush=True)

@@ -76,15 +76,15 @@ def test_the_any_angle_route_beats_the_planners_way_round_the_wall():
     assert WALL_SHORTEST <= fp.length_m <= 1.001 * WALL_SHORTEST
 
 
-def test_a_passage_narrower_than_the_standoff_is_flown_without_it():  # noqa: D103
-    # a wall across the map with a 0.6 m gap: the standoff of 0.5 m cannot pass, so the path goes tight
+def test_a_passage_too_narrow_for_the_standoff_is_flown_with_a_quarter_of_it():
+    # a wall across the map with a 0.6 m gap: a standoff of 0.5 m cannot pass, a quarter of it can
     walls = [{"type": "box", "min": [4, 0, 0], "max": [5, 4.7, 2]}, {"type": "box", "min": [4, 5.3, 0], "max": [5, 10, 2]}]
     data = small_mission(walls, start=(1, 5, 1), goal=(9, 5, 1), hi=(10, 10, 2), step=0.1)
     data["flight"] = {"standoff_m": 0.5}
     spec = parse_mission(data)
     problem = build_problem(spec)
     fp = flight_path(spec, problem, solve(spec, "optimal", None, problem))
-    assert fp.standoff_m < 0.01 and problem.world.path_free(fp.points)  # only the tenth of a millimetre
+    assert fp.standoff_m == pytest.approx(0.125) and problem.world.path_free(fp.points)
     assert fp.length_m == pytest.approx(8.0, abs=1e-6)
 
 

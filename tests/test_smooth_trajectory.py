@@ -108,12 +108,14 @@ def test_the_time_law_on_a_straight_line_is_the_jerk_limited_optimum():
     assert short.t[-1] == pytest.approx(4 * (0.05 / (2 * 4.0)) ** (1 / 3), rel=2e-3)
 
 
-def test_a_narrow_corner_is_rounded_within_it():
+def test_a_narrow_corner_is_rounded_within_it_or_flown_at_rest():
     world = small_world(L_CORRIDOR)
     traj = plan_trajectory(L_WAYPOINTS, world, VEHICLE, mode="smooth")
     assert_collision_free(traj, world)
     assert_within_every_limit(traj, VEHICLE)
-    assert traj.report.inserted_knots > 0  # the corner's rounding shrank to fit the 0.2 m corridor
+    # the corner's rounding shrank to fit the 0.2 m corridor, or, where crawling round it is slower, it stops
+    assert traj.report.inserted_knots > 0 or traj.report.stops == 1
+    assert traj.duration_s < plan_trajectory(L_WAYPOINTS, world, VEHICLE, mode="paper").duration_s
     with pytest.raises(PlanningError):
         plan_trajectory(L_WAYPOINTS, world, VEHICLE, mode="smooth", repair=False)
 

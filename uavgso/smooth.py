@@ -18,8 +18,11 @@
    those quintics; if any exceeds its limit (the time law works on tables, a little below the limits), all
    times stretch by the one factor that brings the worst back to its limit (the same curve, speed / k,
    acceleration / k^2, jerk / k^3); a jerk excess up to 30 % first has the time law run again with its jerk
-   target lowered by the excess, which slows only where the jerk binds. Then dense samples (<= 2 cm, <= 5 ms, within 1 mm of their chords) and
-   ``World.segments_free`` on every chord; a hit sends the nearest corner back to step 2.
+   target lowered by the excess, which slows only where the jerk binds. Then dense samples (<= 2 cm, <= 5 ms,
+   within 1 mm of their chords) and the exact segment test on every chord; a hit sends the nearest corner
+   back to step 2.
+6. **Crawling corners**: where a corner left room for so tight a rounding only that the vehicle crawls round
+   it, the trajectory with those corners at rest is made too, and the faster one kept.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ _SHRINK = 0.75  # a corner whose rounding touches an obstacle rounds within this
 _ROOM_M = 0.01  # and so does one whose rounding comes closer than this, down to a reach of _ROOMY_REACH_M,
 _ROOMY_REACH_M = 0.05  # so that what the vehicle is sent (float32 setpoints, other frames) is still free
 _DT_S = 0.02
+_REST_BELOW = 0.3  # a corner rounded slower than this share of the travel speed is tried at rest
 
 
 @dataclass
@@ -104,47 +108,85 @@ def _nearest_corner(points: FloatArray, corners: NDArray[np.int64], wp: FloatArr
 def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s: float, repair: bool = True,
                 sample_spacing_m: float = 0.02, sample_rate_hz: float = 200.0) -> Trajectory:
     """The smooth trajectory through the waypoints ``wp`` (K >= 2, distinct, legs free); see the module
-    docstring. ``speed_m_s`` is the travel speed. PlanningError if repair is off and the curve collides."""
+    docstring. ``speed_m_s`` is the travel speed. PlanningError if repair is off and the curve collides.
+
+    A corner that leaves room for so tight a rounding only that the vehicle crawls round it (below
+    _REST_BELOW of the travel speed) is tried at rest too: stopping there and turning on the spot can be
+    faster, and the faster of the two is kept."""
     cruise = min(float(speed_m_s), vehicle.max_speed_m_s) * _MARGIN
-    obstacles = Obstacles.from_world(world)
-    roomy = Obstacles.from_world(replace(world, inflated=tuple(o.inflated(_ROOM_M) for o in world.inflated)))
-    reach = np.full(len(wp), cruise**2 / vehicle.max_accel_m_s2)
+    fit = _Fitting(wp, world, vehicle, cruise, repair, sample_spacing_m, sample_rate_hz)
     rest = np.zeros(len(wp), dtype=bool)
     rest[[0, -1]] = True
-    halvings = 0
-    for rounds in range(_MAX_ROUNDS):
-        stops = np.flatnonzero(rest)
-        pieces = [(int(a), int(b), _Piece.build(wp[a:b + 1], reach[a:b + 1])) for a, b in zip(stops[:-1], stops[1:])]
-        hit: set[int] = set()
-        for a, b, piece in pieces:
-            if b == a + 1:
-                continue  # a straight leg, free
-            bad = ~obstacles.segments_free(piece.pos[:-1], piece.pos[1:])
-            hit |= set(_nearest_corner(piece.pos[1:][bad], np.arange(a + 1, b), wp).tolist())
-            close = ~roomy.segments_free(piece.pos[:-1], piece.pos[1:]) & ~bad
-            near = _nearest_corner(piece.pos[1:][close], np.arange(a + 1, b), wp)
-            hit |= {int(i) for i in near if reach[i] * _SHRINK >= _ROOMY_REACH_M}
-        if not hit:
-            traj, bad_points = _timed(wp, pieces, world, obstacles, vehicle, cruise, sample_spacing_m,
-                                      sample_rate_hz)
-            if not len(bad_points):
-                break
-            corners = np.flatnonzero(~rest)
-            if not len(corners):
-                raise PlanningError("smooth trajectory collides on straight legs (numerically at an obstacle)")
-            hit = set(_nearest_corner(bad_points, corners, wp).tolist())
-        if not repair:
-            raise PlanningError(f"smooth trajectory collides near {len(hit)} corner(s) and repair is off")
-        for i in hit:
-            reach[i] *= _SHRINK
-            halvings += 1
-            rest[i] |= reach[i] < _MIN_REACH_M
-    else:
-        raise PlanningError("smooth trajectory repair did not converge")
-    report = traj.report
-    rested = int(np.sum(rest[1:-1]))
-    return replace(traj, report=replace(report, inserted_knots=halvings, rest_waypoints=rested, repair_rounds=rounds,
-                                        stops=report.stops + rested))
+    traj, reach, rest = fit(np.full(len(wp), cruise**2 / vehicle.max_accel_m_s2), rest)
+    crawl = fit.crawling(traj, reach, rest)
+    if len(crawl):
+        stop = rest.copy()
+        stop[crawl] = True
+        stopped = fit(reach, stop)[0]
+        if stopped.duration_s < traj.duration_s:
+            traj = stopped
+    return traj
+
+
+class _Fitting:
+    """The repair loop of the module docstring's steps 2-5, for given reaches and corners at rest."""
+
+    def __init__(self, wp: FloatArray, world: World, vehicle: VehicleSpec, cruise: float, repair: bool,
+                 spacing_m: float, rate_hz: float) -> None:
+        self.wp, self.world, self.vehicle, self.cruise, self.repair = wp, world, vehicle, cruise, repair
+        self.spacing_m, self.rate_hz = spacing_m, rate_hz
+        self.obstacles = Obstacles.from_world(world)
+        self.roomy = Obstacles.from_world(replace(world, inflated=tuple(o.inflated(_ROOM_M) for o in world.inflated)))
+
+    def __call__(self, reach: FloatArray, rest: NDArray[np.bool_]) -> tuple[Trajectory, FloatArray, NDArray[np.bool_]]:
+        """The certified trajectory, and the reaches and rests it ended with."""
+        wp, reach, rest = self.wp, reach.copy(), rest.copy()
+        shrinks = 0
+        for rounds in range(_MAX_ROUNDS):
+            stops = np.flatnonzero(rest)
+            pieces = [(int(a), int(b), _Piece.build(wp[a:b + 1], reach[a:b + 1]))
+                      for a, b in zip(stops[:-1], stops[1:])]
+            hit: set[int] = set()
+            for a, b, piece in pieces:
+                if b == a + 1:
+                    continue  # a straight leg, free
+                bad = ~self.obstacles.segments_free(piece.pos[:-1], piece.pos[1:])
+                hit |= set(_nearest_corner(piece.pos[1:][bad], np.arange(a + 1, b), wp).tolist())
+                close = ~self.roomy.segments_free(piece.pos[:-1], piece.pos[1:]) & ~bad
+                near = _nearest_corner(piece.pos[1:][close], np.arange(a + 1, b), wp)
+                hit |= {int(i) for i in near if reach[i] * _SHRINK >= _ROOMY_REACH_M}
+            if not hit:
+                traj, bad_points = _timed(wp, pieces, self.world, self.obstacles, self.vehicle, self.cruise,
+                                          self.spacing_m, self.rate_hz)
+                if not len(bad_points):
+                    break
+                corners = np.flatnonzero(~rest)
+                if not len(corners):
+                    raise PlanningError("smooth trajectory collides on straight legs (numerically at an obstacle)")
+                hit = set(_nearest_corner(bad_points, corners, wp).tolist())
+            if not self.repair:
+                raise PlanningError(f"smooth trajectory collides near {len(hit)} corner(s) and repair is off")
+            for i in hit:
+                reach[i] *= _SHRINK
+                shrinks += 1
+                rest[i] |= reach[i] < _MIN_REACH_M
+        else:
+            raise PlanningError("smooth trajectory repair did not converge")
+        rested = int(np.sum(rest[1:-1]))
+        report = replace(traj.report, inserted_knots=shrinks, rest_waypoints=rested, repair_rounds=rounds,
+                         stops=traj.report.stops + rested)
+        return replace(traj, report=report), reach, rest
+
+    def crawling(self, traj: Trajectory, reach: FloatArray, rest: NDArray[np.bool_]) -> NDArray[np.int64]:
+        """The rounded corners the vehicle passes slower than _REST_BELOW of the travel speed."""
+        corners = np.flatnonzero(~rest)
+        if not len(corners):
+            return corners
+        near = np.linalg.norm(traj.knot_pos[:, None, :] - self.wp[corners][None, :, :], axis=2) \
+            <= np.maximum(3.0 * reach[corners], 0.1)
+        speed = np.linalg.norm(traj.knot_vel, axis=1)[:, None]
+        slowest = np.min(np.where(near, speed, np.inf), axis=0)
+        return corners[slowest < _REST_BELOW * self.cruise]
 
 
 def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float,

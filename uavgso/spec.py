@@ -181,7 +181,7 @@ class FlightSpec(_Model):
 
     corridor_m: float | None = Field(default=None, ge=0, allow_inf_nan=False)
     path: Literal["shortest", "planned", "paper"] = "shortest"
-    standoff_m: float = Field(default=0.15, ge=0, allow_inf_nan=False)
+    standoff_m: float = Field(default=0.1, ge=0, allow_inf_nan=False)
     trajectory: Literal["smooth", "blend", "rest", "paper"] = "smooth"
 
 

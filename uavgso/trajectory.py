@@ -89,7 +89,7 @@ class TrajectoryReport:
     clearance_to: str  # "obstacles", or "bounds" when the world has no obstacles
     n_waypoints: int
     n_knots: int
-    inserted_knots: int  # repair: knots added on legs
+    inserted_knots: int  # repair: knots added on legs (smooth: times a corner's rounding shrank)
     rest_waypoints: int  # repair: interior waypoints brought to rest (always 0 in "rest" mode)
     repair_rounds: int
     dense_samples: int
