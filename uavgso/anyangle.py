@@ -66,7 +66,7 @@ def _dist(c, d, ny, nz, origin, step):
 
 
 @njit(cache=True)
-def lazy_theta(blocked, shape, origin, step, start, goal, geo, weight, axis_free):
+def lazy_theta(blocked, shape, origin, step, start, goal, geo, axis_free):
     """Lazy Theta* from flat cell ``start`` to ``goal``; returns (cells of the path, expanded count)."""
     nx, ny, nz = shape[0], shape[1], shape[2]
     n = nx * ny * nz
@@ -136,7 +136,7 @@ def lazy_theta(blocked, shape, origin, step, start, goal, geo, weight, axis_free
                         parent[m] = p
                         mx, my, mz = _pt(m, ny, nz, origin, step)
                         h = math.sqrt((mx - gx) ** 2 + (my - gy) ** 2 + (mz - gz) ** 2)
-                        size = heap_set(kp, ks, item, pos, size, m, val + weight * h, -val)
+                        size = heap_set(kp, ks, item, pos, size, m, val + h, -val)
     if not reached:
         return np.empty(0, np.int64), expanded
     count = 1
@@ -170,7 +170,7 @@ def _end_cell(blocked: NDArray[np.bool_], origin: FloatArray, step: FloatArray, 
 
 
 def any_angle_path(problem: PlanningProblem, *, world: World | None = None,
-                   blocked: NDArray[np.bool_] | None = None, weight: float = 1.0,
+                   blocked: NDArray[np.bool_] | None = None,
                    max_points: int = 300_000) -> AnyAnglePath:
     """The Lazy Theta* polyline from the mission's start to its goal; PlanningError when none is found.
 
@@ -193,7 +193,7 @@ def any_angle_path(problem: PlanningProblem, *, world: World | None = None,
     if start < 0 or goal < 0:
         raise PlanningError(f"{problem.name}: the start or the goal sees no free point of the search grid")
     cells, expanded = lazy_theta(coarse.ravel(), np.array(coarse.shape, np.int64), grid.origin, step, start, goal,
-                                 obs.kernel, float(weight), k == 1)
+                                 obs.kernel, k == 1)
     if cells.size == 0:
         raise PlanningError(f"{problem.name}: the any-angle search found no path from start to goal")
     idx = np.column_stack(np.unravel_index(cells, coarse.shape))
