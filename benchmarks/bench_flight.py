@@ -6,8 +6,9 @@ For each mission (the paper's maps 1-3, seed 0 of the generated scenarios, the 2
 
 - lengths: Algorithm 4's waypoint polyline of the planner's grid path, the flown polyline
   (``uavgso.flightpath``, ``flight.path: shortest``), and OMPL's BIT* given ``--bit-seconds`` then
-  simplified (median of ``--bit-runs`` runs; OMPL is seeded once, before the first), searching the same inflated obstacles with the same exact
-  segment test (the compiled one of ``uavgso.collide``) as its motion validator;
+  simplified (median of ``--bit-runs`` runs; OMPL is seeded once, before the first), searching the same
+  inflated obstacles with the same exact segment test (the compiled one of ``uavgso.collide``) as its motion
+  validator;
 - times: the planner's, the flight path stage's (any-angle searches and shortening), and the trajectory's;
 - the smooth trajectory's duration against (a) ruckig rest-to-rest: one time-optimal jerk-limited profile per
   leg of the same flown polyline, stopping at every waypoint, at the same speed (travel speed, climb and

@@ -78,7 +78,8 @@ def test_the_any_angle_route_beats_the_planners_way_round_the_wall():
 
 def test_a_passage_too_narrow_for_the_standoff_is_flown_with_a_quarter_of_it():
     # a wall across the map with a 0.6 m gap: a standoff of 0.5 m cannot pass, a quarter of it can
-    walls = [{"type": "box", "min": [4, 0, 0], "max": [5, 4.7, 2]}, {"type": "box", "min": [4, 5.3, 0], "max": [5, 10, 2]}]
+    walls = [{"type": "box", "min": [4, 0, 0], "max": [5, 4.7, 2]},
+             {"type": "box", "min": [4, 5.3, 0], "max": [5, 10, 2]}]
     data = small_mission(walls, start=(1, 5, 1), goal=(9, 5, 1), hi=(10, 10, 2), step=0.1)
     data["flight"] = {"standoff_m": 0.5}
     spec = parse_mission(data)

@@ -112,9 +112,10 @@ def flight_path(spec: MissionSpec, problem: PlanningProblem, result: PlanResult,
         return done(grid_wp if mode == "paper" else shorten(grid_wp, world), "grid", 0.0)
     tube = None
     # the standoff, else a quarter or a sixteenth of it, else a tenth of a millimetre (so that waypoints
-    # rounded to micrometres, as in JSON, stay free)
+    # rounded to micrometres, as in JSON, stay free), else none
     standoff = spec.flight.standoff_m
-    for margin in dict.fromkeys(_fitting(world, problem, m) for m in (standoff, standoff / 4, standoff / 16, _ROUNDING_M)):
+    tries = [max(m, _ROUNDING_M) for m in (standoff, standoff / 4, standoff / 16)] + [0.0]
+    for margin in dict.fromkeys(_fitting(world, problem, m) for m in tries):
         if margin:
             search_world = World.from_spec(spec, margin=world.margin + margin)
             blocked = build_grid(spec, search_world).blocked

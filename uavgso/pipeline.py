@@ -26,7 +26,7 @@ class PipelineResult:
     result: PlanResult
     waypoints: NDArray[np.float64]  # (K, 3) ENU metres, start first, goal last: the flight path's polyline
     trajectory: Trajectory
-    flight: FlightPath  # how the waypoints were found; its grid_waypoints are Algorithm 4's
+    flight: FlightPath  # how the waypoints were found (mode, source, standoff)
 
 
 def planner_for(spec: MissionSpec, name: str | None = None, **overrides: Any):

@@ -7,16 +7,19 @@ in Bernstein form, whose six control points are
     c0 = p0,  c1 = p0 + v0 h/5,  c2 = p0 + 2 v0 h/5 + a0 h^2/20,
     c3 = p1 - 2 v1 h/5 + a1 h^2/20,  c4 = p1 - v1 h/5,  c5 = p1        (h = segment duration).
 
-In both modes the speed and acceleration along the whole curve stay within ``max_speed_m_s`` and
-``max_accel_m_s2`` (certified from the exact per-segment maxima); the nominal speed (default: cruise) is
-the speed the profile aims for.
+The ``smooth`` mode (``uavgso.smooth``: time-optimal, jerk-limited, through the waypoints without stopping)
+builds the same ``Trajectory``; this module holds the two modes the paper's pipeline had. In both the speed and
+acceleration along the whole curve stay within ``max_speed_m_s`` and ``max_accel_m_s2`` (certified from the
+exact per-segment maxima, ``uavgso.certify``; jerk and vertical speeds are reported, not held); the nominal
+speed (default: cruise) is the speed the profile aims for.
 
-- ``"rest"`` (the paper's scheme): zero velocity and acceleration at every waypoint, so each segment is
-  p0 + (p1 - p0) s(tau) with s = 10 tau^3 - 15 tau^4 + 6 tau^5: exactly on the polyline. Its duration is
+- ``"rest"`` (alias ``"paper"``, the paper's scheme): zero velocity and acceleration at every waypoint, so
+  each segment is p0 + (p1 - p0) s(tau) with s = 10 tau^3 - 15 tau^4 + 6 tau^5: exactly on the polyline. Its duration is
   T = max(1.875 L / nominal, sqrt(5.7735 L / max_accel)): 1.875 L/T and 5.7735 L/T^2 are the exact peak
   speed and acceleration.
-- ``"blend"`` (default): every leg gets cut points ``ramp_m`` from its ends (the distance to reach the
-  nominal speed), so the speed can ramp up, cruise and ramp down. At every interior knot the velocity points
+- ``"blend"`` (``plan_trajectory``'s default; missions fly ``smooth`` by default): every leg gets cut points
+  ``ramp_m`` from its ends (the distance to reach the nominal speed), so the speed can ramp up, cruise and
+  ramp down. At every interior knot the velocity points
   along the bisector of the two legs (along the leg at cut points), with speed at most ``(1 + cos turn)/2``
   of the nominal speed (full when straight, half at 90 degrees, zero on a reversal), limited by a
   forward-backward pass so that the along-leg v^2 changes by at most 2 a' d per segment (a' = max_accel/1.5,
@@ -117,8 +120,10 @@ class TrajectoryReport:
     @property
     def within_limits(self) -> bool:
         """Whether the exact maxima respect every limit of ``certified_limits``."""
-        pairs = {"speed": (self.max_speed_m_s, self.speed_limit_m_s), "accel": (self.max_accel_m_s2, self.accel_limit_m_s2),
-                 "jerk": (self.max_jerk_m_s3, self.jerk_limit_m_s3), "climb": (self.max_climb_m_s, self.climb_limit_m_s),
+        pairs = {"speed": (self.max_speed_m_s, self.speed_limit_m_s),
+                 "accel": (self.max_accel_m_s2, self.accel_limit_m_s2),
+                 "jerk": (self.max_jerk_m_s3, self.jerk_limit_m_s3),
+                 "climb": (self.max_climb_m_s, self.climb_limit_m_s),
                  "descent": (self.max_descent_m_s, self.descent_limit_m_s)}
         return all(pairs[name][0] <= pairs[name][1] for name in self.certified_limits)
 
