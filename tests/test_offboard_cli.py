@@ -152,6 +152,8 @@ def test_ctrl_c_or_sigterm_commands_hold_then_stops_the_stream(map1_flight, plan
     assert f"uavgso: {said}: the vehicle was commanded to hold" in err and "Traceback" not in err
     assert sim.mode == "AUTO.LOITER" and sim.modes[-1].reason == "DO_SET_MODE"  # commanded, not a failsafe
     assert sim.setpoints[-1].vehicle_s >= sim.modes[-1].vehicle_s - 0.05  # streamed until hold was in
+    after = [s for s in sim.setpoints if s.vehicle_s > sim.modes[-1].vehicle_s]
+    assert len(after) <= 2, [s.vehicle_s for s in after]  # and stopped once the vehicle said it was
 
 
 def test_fake_autopilot_sim_runs_for_a_while(capsys):

@@ -27,7 +27,8 @@ from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options
 from uavgso.offboard.mavsdk_backend import MavsdkBackend  # noqa: E402
 from uavgso.offboard.pymavlink_backend import MASK_POS_VEL_YAW, PymavlinkBackend  # noqa: E402
 from uavgso.offboard.streamer import OffboardAborted  # noqa: E402
-from uavgso.offboard.testing import distinct, received_enu, sim_at_start, sim_frame  # noqa: E402
+from uavgso.mission.items import GeoPoint  # noqa: E402
+from uavgso.offboard.testing import OFFSET_ORIGIN, distinct, received_enu, sim_at_start, sim_frame  # noqa: E402
 from uavgso.pipeline import run_pipeline  # noqa: E402
 
 SPEEDUP = 5.0
@@ -322,3 +323,49 @@ def test_mavsdk_backend_knows_an_armed_vehicle_is_armed_as_soon_as_it_is_open(ma
                 assert status.armed and status.mode, status
             finally:
                 backend.close()
+
+
+# ------------------------------------------------------------------------------------------- no global origin
+
+@pytest.mark.parametrize("kind", ["pymavlink", "mavsdk"])
+def test_an_airborne_vehicle_without_a_global_origin_is_placed_by_its_home(map1_flight, planned, kind):
+    """No GPS_GLOBAL_ORIGIN (indoors) and already flying, 4 m east of the start: taking the vehicle to stand
+    on the ground below the start put the plan 2.5 m up and sideways, through obstacles, and the report
+    (through the same wrong frame) said success. HOME_POSITION's geodetic and local positions place it."""
+    from uavgso.geo import enu_to_geodetic
+    from uavgso.link.fake_autopilot import FakeAutopilot
+    from uavgso.link.sim_vehicle import SimConfig, SimVehicle
+
+    spec = map1_flight
+    lat, lon, _ = enu_to_geodetic(np.array([[spec.start[0] + 4.0, spec.start[1], 0.0]]), spec.home)
+    home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)
+    fake = FakeAutopilot("px4", home=home)
+    sim = SimVehicle(fake, SimConfig(speedup=SPEEDUP, spawn=GeoPoint(float(lat[0]), float(lon[0]), home.alt_m),
+                                     origin=OFFSET_ORIGIN, global_origin=False))
+    with fake:
+        with Connection(fake.gcs_address, heartbeat_timeout_s=5.0) as conn:
+            for command, p7 in ((400, 0.0), (22, float("nan"))):  # arm, take off to MIS_TAKEOFF_ALT (2.5 m)
+                conn.send("command_long", target_system=1, target_component=1, command=command, confirmation=0,
+                          param1=1.0 if command == 400 else 0.0, param2=0, param3=0, param4=float("nan"),
+                          param5=float("nan"), param6=float("nan"), param7=p7)
+                time.sleep(0.2)
+        deadline = time.monotonic() + 10
+        while sim.position_ned[2] > sim.ground_down_m - 2.4 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert sim.armed and sim.position_ned[2] < sim.ground_down_m - 2.4
+        backend = make_backend(kind, fake)
+        backend.open()
+        try:
+            flight = OffboardFlight(backend, spec, planned.problem.world, planned.trajectory,
+                                    FlightOptions(stream=options().stream, arm=False, acceleration=False))
+            report = flight.run()
+        finally:
+            backend.close()
+    truth = sim_frame(spec, sim)
+    here = flight.frame.ned_to_enu([sim.position_ned])[0]
+    assert here == pytest.approx(truth.ned_to_enu([sim.position_ned])[0], abs=0.01)  # the same mapping
+    flown, _ = received_enu(distinct(list(sim.setpoints)), truth)
+    bad = planned.problem.world.inside_inflated(flown)  # (the start lies on the map's edge: bounds not checked)
+    assert not bad.any(), (flown[bad][:5], len(flown), flight.frame.describe(), truth.describe())
+    assert report.reached_goal and np.linalg.norm(here - np.asarray(spec.goal)) < 0.5
+    assert "HOME_POSITION" in flight.frame.method

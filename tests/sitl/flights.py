@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -22,6 +23,7 @@ from uavgso.geometry import World
 from uavgso.link.connection import Connection
 from uavgso.link.recorder import RecordedTrack, TrackRecorder
 from uavgso.mission.items import GeoPoint
+from uavgso.offboard import modes
 from uavgso.offboard.corridor import polyline_distance
 from uavgso.offboard.pymavlink_backend import PymavlinkBackend
 from uavgso.pipeline import run_pipeline
@@ -59,6 +61,52 @@ def fly(connection: str, witness: str, mission: Path, *args: str, timeout_s: flo
     report = json.loads(lines[-1]) if lines else None
     return Flight(proc.returncode, report, proc.stderr, track.between(started, time.monotonic()),
                   time.monotonic() - started)
+
+
+@dataclass
+class Signalled:
+    """A ``uavgso fly`` stopped by a signal mid-trajectory: its exit, stderr, the witness track, and the
+    modes the vehicle's heartbeats showed after uavgso had exited."""
+
+    code: int
+    stderr: str
+    track: RecordedTrack
+    modes_after: list[str]
+
+
+def fly_and_signal(connection: str, witness: str, autopilot: str, mission: Path, sig: signal.Signals,
+                   into_offboard_s: float = 3.0, watch_after_s: float = 3.0) -> Signalled:
+    """``uavgso fly MISSION --arm``, sent ``sig`` ``into_offboard_s`` after the witness first saw the vehicle
+    in offboard; then the vehicle's modes are watched for ``watch_after_s`` (a hold that did not take would
+    show offboard, or the failsafe's mode)."""
+    spec = load_mission(mission)
+    recorder = TrackRecorder(Connection(witness, source_system=251, heartbeat_timeout_s=30.0), spec.home).start()
+    started = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "uavgso", "fly", str(mission), "--connection", connection,
+                             "--arm"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+
+    def mode() -> str:
+        beat = recorder.conn.vehicle_heartbeat
+        return modes.mode_from_heartbeat(autopilot, int(beat.custom_mode)) if beat is not None else ""
+
+    try:
+        deadline = time.monotonic() + 180.0
+        while not modes.is_offboard(autopilot, mode()) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert modes.is_offboard(autopilot, mode()), f"never saw offboard (now {mode()!r}, exit {proc.poll()})"
+        time.sleep(into_offboard_s)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=30)
+        seen: list[str] = []
+        until = time.monotonic() + watch_after_s
+        while time.monotonic() < until:
+            seen.append(mode())
+            time.sleep(0.1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        track = recorder.stop()
+    return Signalled(proc.returncode, stderr, track.between(started, time.monotonic()), seen)
 
 
 @dataclass(frozen=True)

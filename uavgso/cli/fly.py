@@ -118,8 +118,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "always flies a fixed heading (DEG, north for 'path')")
     p.add_argument("--origin", choices=("auto", "global", "here", "identity"), default="auto",
                    help="how the plan's home maps to the vehicle's local frame: auto (GPS_GLOBAL_ORIGIN and the "
-                        "ground under the vehicle, or HOME_POSITION when it is already flying; else here), global (those, or fail), here (the vehicle stands below the "
-                        "plan's start), identity (its local origin is the plan's home)")
+                        "ground under the vehicle, or its home when it is already armed; without a global origin, "
+                        "HOME_POSITION's geodetic and local positions when armed, else here), global (the global "
+                        "origin, or fail), here (the vehicle stands, or flies, above the plan's start; when armed "
+                        "its ground is its HOME_POSITION's local height), identity (its local origin is the "
+                        "plan's home)")
     p.add_argument("--speedup", type=float, default=1.0, metavar="K",
                    help="the vehicle's clock runs K times faster than wall time (a simulation's --speedup; "
                         "default 1, as for real vehicles and SITL)")
@@ -276,8 +279,11 @@ def run_fly(args: argparse.Namespace) -> int:
             report = flight.run()
         except KeyboardInterrupt as exc:
             progress.done()
-            print(f"uavgso: {_stopped_by(exc)}: the vehicle was commanded to hold and the setpoint stream stopped",
-                  file=sys.stderr)
+            ending = {True: "the vehicle was commanded to hold and the setpoint stream stopped",
+                      False: "hold was commanded but not confirmed and the setpoint stream stopped, so the "
+                             "vehicle's own failsafe takes over",
+                      None: "the vehicle was not armed"}[flight.hold_confirmed]
+            print(f"uavgso: {_stopped_by(exc)}: {ending}", file=sys.stderr)
             return interrupted_exit_code(exc)
         finally:
             progress.done()
@@ -340,9 +346,12 @@ def run_fly_auto(args: argparse.Namespace) -> int:
             raise
         except KeyboardInterrupt as exc:
             status.clear()
+            ending = "the vehicle was not armed"
             if backend.status().armed:
-                backend.hold(urgent=True).wait(1.0)
-            print(f"uavgso: {_stopped_by(exc)}: the vehicle was commanded to hold", file=sys.stderr)
+                held = backend.hold(urgent=True).wait(1.0)
+                ending = ("the vehicle was commanded to hold" if held else
+                          "hold was commanded but not confirmed: the vehicle may still fly its mission")
+            print(f"uavgso: {_stopped_by(exc)}: {ending}", file=sys.stderr)
             return interrupted_exit_code(exc)
         finally:
             status.clear()

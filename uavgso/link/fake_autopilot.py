@@ -240,9 +240,9 @@ class FakeAutopilot:
         self.mission.send_current()
 
     def _send_home(self) -> None:
-        home = self.state.home
+        home, (x, y, z) = self.state.home, self.state.home_local_ned
         self.send("home_position", latitude=round(home.lat_deg * 1e7), longitude=round(home.lon_deg * 1e7),
-                  altitude=round(home.alt_m * 1000), x=0.0, y=0.0, z=0.0, q=[1.0, 0.0, 0.0, 0.0],
+                  altitude=round(home.alt_m * 1000), x=x, y=y, z=z, q=[1.0, 0.0, 0.0, 0.0],
                   approach_x=0.0, approach_y=0.0, approach_z=0.0, time_usec=self.state.time_boot_ms() * 1000)
 
     # ------------------------------------------------------------------------------------ commands

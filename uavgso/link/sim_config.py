@@ -93,7 +93,8 @@ class SimConfig:
     """The simulated vehicle's parameters; speeds and accelerations in m/s and m/s^2, times in vehicle seconds.
 
     ``spawn`` is where it stands on the ground (default: home), ``origin`` its local NED origin and
-    GPS_GLOBAL_ORIGIN (default: home); ``physics_hz`` and ``telemetry_hz`` are wall rates.
+    GPS_GLOBAL_ORIGIN (default: home); ``global_origin=False`` withholds GPS_GLOBAL_ORIGIN (a vehicle without
+    a global fix, e.g. indoors: only its HOME_POSITION and local position tell where it is); ``physics_hz`` and ``telemetry_hz`` are wall rates.
 
     Controller: ``position_gain`` / ``velocity_gain`` (1/s) horizontally, ``*_z`` vertically (None: the
     horizontal value). Limits: ``max_speed_m_s`` (any direction), ``max_climb_m_s`` / ``max_descent_m_s``
@@ -115,6 +116,7 @@ class SimConfig:
     speedup: float = 1.0
     spawn: GeoPoint | None = None
     origin: GeoPoint | None = None
+    global_origin: bool = True
     physics_hz: float = 100.0
     telemetry_hz: float = 30.0
     max_speed_m_s: float = 10.0

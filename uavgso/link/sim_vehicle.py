@@ -171,6 +171,7 @@ class SimVehicle:
                                  alt_amsl_m=self.origin.alt_m)
         self.ground_down_m = self.origin.alt_m - spawn.alt_m
         start = self.geodetic_to_ned(spawn.lat_deg, spawn.lon_deg, spawn.alt_m)
+        self._set_home_local(start)
         self.rng = rng if rng is not None else np.random.default_rng(config.seed)
         self.physics = Multicopter(config, (start[0], start[1], self.ground_down_m), self.ground_down_m, self.rng)
         self.params: dict[str, float] = dict(_PARAMS[self.autopilot])
@@ -208,7 +209,8 @@ class SimVehicle:
         self._request_fallback = fake.add_command(c.MAV_CMD_REQUEST_MESSAGE, self._recorded(self._cmd_request_message))
         fake.add_periodic(1.0 / self.config.physics_hz, self._physics_tick)
         fake.add_periodic(1.0 / self.config.telemetry_hz, self._send_position)
-        fake.add_periodic(1.0, self._send_origin)
+        if self.config.global_origin:
+            fake.add_periodic(1.0, self._send_origin)
 
     def _recorded(self, handler: Any) -> Any:
         def run(msg: Message) -> int:
@@ -333,6 +335,7 @@ class SimVehicle:
             self.physics.arm()
             lat, lon, alt = self.ned_to_geodetic(self.position_ned)
             self.state.home = GeoPoint(lat, lon, alt)  # both autopilots set home where they arm
+            self._set_home_local(self.position_ned)
             if self.mode == m.mode_for_role(self.autopilot, "mission").name:
                 self.set_mode(self.mode, "armed in mission mode")
             self._apply_mode_to_state()
@@ -409,6 +412,8 @@ class SimVehicle:
     def _cmd_request_message(self, msg: Message) -> int:
         wanted = int(msg.param1)
         if wanted == MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
+            if not self.config.global_origin:
+                return MAV_RESULT_FAILED  # PX4 without a global origin fails the request
             self._send_origin()
         elif wanted == MAVLINK_MSG_ID_LOCAL_POSITION_NED or wanted == MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             self._send_position()
@@ -468,6 +473,11 @@ class SimVehicle:
         self.fake.send("global_position_int", time_boot_ms=t_ms, lat=round(lat * 1e7), lon=round(lon * 1e7),
                        alt=round(alt * 1000), relative_alt=round((alt - self.state.home.alt_m) * 1000),
                        vx=round(vx * 100), vy=round(vy * 100), vz=round(vz * 100), hdg=heading)
+
+    def _set_home_local(self, ned: Vec) -> None:
+        # PX4 reports home's local position in HOME_POSITION x, y, z; ArduPilot sends zeros there.
+        if self.autopilot == "px4":
+            self.state.home_local_ned = (float(ned[0]), float(ned[1]), float(ned[2]))
 
     def _send_origin(self) -> None:
         o = self.origin

@@ -32,6 +32,8 @@ class VehicleState:
     component_id: int = c.MAV_COMP_ID_AUTOPILOT1
     mav_type: int = c.MAV_TYPE_QUADROTOR
     home: GeoPoint = DEFAULT_HOME
+    #: Home in the vehicle's local NED frame (HOME_POSITION x, y, z).
+    home_local_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
     lists: dict[int, tuple[MissionItem, ...]] = field(default_factory=_empty_lists)
     current_seq: int = 0
     base_mode: int = c.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

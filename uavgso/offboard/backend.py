@@ -47,10 +47,12 @@ class VehicleStatus:
 
 @dataclass(frozen=True, slots=True)
 class VehicleGeo:
-    """The vehicle's local origin (GPS_GLOBAL_ORIGIN) and home (HOME_POSITION), AMSL altitudes; None if unknown."""
+    """The vehicle's local origin (GPS_GLOBAL_ORIGIN) and home (HOME_POSITION), AMSL altitudes, and home in
+    the vehicle's local NED frame (HOME_POSITION x, y, z); None if unknown."""
 
     origin: GeoPoint | None
     home: GeoPoint | None
+    home_local_ned: tuple[float, float, float] | None = None
 
 
 class PendingCommand:

@@ -1,7 +1,8 @@
 """A planned trajectory flown offboard, start to finish: what ``uavgso fly`` and ``uavgso demo`` run.
 
 1. wait for the vehicle's position; read its origin and home and build the ENU -> local NED mapping
-   (:mod:`uavgso.offboard.frames`; ``origin="auto"`` falls back to ``"here"`` without a global origin);
+   (:mod:`uavgso.offboard.frames`; without a global origin ``origin="auto"`` falls back to ``"here"`` on
+   the ground, and to HOME_POSITION's geodetic and local positions when the vehicle is already armed);
 2. with ``arm``: switch to an arm-capable mode (ArduPilot GUIDED, which its takeoff needs; PX4 Hold
    unless already in a mode that can arm), arm, read home again (both autopilots reset it at arming),
    take off to the start's height (at least 1 m) and wait until there; without ``arm`` the vehicle must be
@@ -35,7 +36,7 @@ from ..spec import MissionSpec
 from ..trajectory import Trajectory, plan_trajectory
 from .backend import OffboardBackend, PendingCommand, PositionSample, fresh_position
 from .corridor import Corridor
-from .frames import LocalFrame, frame_from_here, frame_from_vehicle
+from .frames import LocalFrame, frame_from_here, frame_from_home, frame_from_vehicle
 from .limits import VehicleLimits, flight_vehicle, read_limits
 from .report import FlightReport, build_report
 from .setpoints import SetpointSeries, rest_to_rest, sample_setpoints, series_to_enu
@@ -103,6 +104,8 @@ class OffboardFlight:
         self.limits = VehicleLimits()
         self.vehicle = spec.vehicle  # the mission's limits, lowered to the vehicle's own before streaming
         self._home_amsl_m: float | None = None
+        #: After an interrupt: whether the vehicle confirmed the hold it was commanded (None: not armed).
+        self.hold_confirmed: bool | None = None
 
     def abort(self, reason: str) -> None:
         """Stop a running flight safely from another thread (it then raises OffboardAborted)."""
@@ -126,22 +129,34 @@ class OffboardFlight:
         return float(np.mean(samples))
 
     def _frame(self, here_ned: np.ndarray, ground_down_m: float | None = None) -> LocalFrame:
+        """The plan's frame on the vehicle. ``ground_down_m``: its local D standing disarmed on the ground
+        (None: it may be flying, and the ground is where its home is)."""
         method = self.options.origin
         home = self.spec.home
         if method == "identity":
             return LocalFrame.identity(home)
         start_ground = np.array([self.spec.start[0], self.spec.start[1], 0.0])
-        if method == "here":
+        if method == "here" and ground_down_m is not None:
             return frame_from_here(home, start_ground, here_ned)
         geo = self.backend.geo(self.options.geo_timeout_s)
         self._home_amsl_m = geo.home.alt_m if geo.home is not None else None
-        if geo.origin is not None:
+        if geo.origin is not None and method != "here":
             return frame_from_vehicle(home, geo.origin, geo.home, ground_down_m)
         if method == "global":
             raise FlightError("the vehicle sent no GPS_GLOBAL_ORIGIN (no global position?): "
                               "use --origin here with the vehicle standing at the plan's start")
-        log.warning("the vehicle sent no GPS_GLOBAL_ORIGIN: assuming it stands at the plan's start")
-        return frame_from_here(home, start_ground, here_ned)
+        if ground_down_m is not None:
+            log.warning("the vehicle sent no GPS_GLOBAL_ORIGIN: assuming it stands at the plan's start")
+            return frame_from_here(home, start_ground, here_ned)
+        # Armed, perhaps flying, with no global origin: its height above the ground is known only from
+        # where its home is in its local frame (assuming the vehicle stands on that ground would put the
+        # plan as high above it as the vehicle flies).
+        if geo.home is None or geo.home_local_ned is None:
+            raise FlightError("the vehicle is armed and sent neither GPS_GLOBAL_ORIGIN nor HOME_POSITION, so "
+                              "where its ground is is unknown: land it and fly with --arm, or use --origin identity")
+        if method == "here" or (geo.home.lat_deg == 0.0 and geo.home.lon_deg == 0.0):
+            return frame_from_here(home, start_ground, here_ned, ground_down_m=geo.home_local_ned[2])
+        return frame_from_home(home, geo.home, geo.home_local_ned)
 
     def _takeoff_altitudes(self, frame: LocalFrame, target_m: float) -> tuple[float, float | None]:
         """The takeoff target as the autopilot's command wants it: (metres above the vehicle's home,
@@ -248,8 +263,9 @@ class OffboardFlight:
     def _hold_now(self) -> None:
         """Ctrl-C before streaming (e.g. during takeoff): command hold, briefly waiting for the answer."""
         if self.backend.status().armed:
+            self.hold_confirmed = False
             try:
-                self.backend.hold(urgent=True).wait(1.0)
+                self.hold_confirmed = self.backend.hold(urgent=True).wait(1.0)
             except Exception as exc:  # noqa: BLE001 - best effort on the way out
                 log.warning("could not command hold: %s", exc)
 
@@ -342,18 +358,29 @@ class OffboardFlight:
     # ------------------------------------------------------------------------------------ run
     def run(self) -> FlightReport:
         """Fly; returns the report, or raises FlightError (OffboardAborted carries the partial log)."""
-        here = self._position(max(self.options.geo_timeout_s, self.options.stream.link_timeout_s))
         try:
-            if self.options.arm:
-                frame = self._arm_and_take_off(here)
-                here = self._position(self.options.stream.link_timeout_s)
-            else:
-                if not self.backend.status().armed:
-                    raise FlightError("the vehicle is not armed: arm it and take off first, or pass --arm")
-                frame = self._frame(here)
+            self._prepare()
         except KeyboardInterrupt:
             self._hold_now()
             raise
+        try:
+            self.stream_log = self.streamer.fly(self.phases)
+        except KeyboardInterrupt:
+            self.hold_confirmed = self.streamer.log.hold_confirmed if self.streamer.log is not None else None
+            raise
+        return self.report(self.stream_log)
+
+    def _prepare(self) -> None:
+        """Everything before the stream: the frame (after arming and takeoff, with ``arm``), the vehicle's
+        limits, the setpoint phases, the corridor and its monitor."""
+        here = self._position(max(self.options.geo_timeout_s, self.options.stream.link_timeout_s))
+        if self.options.arm:
+            frame = self._arm_and_take_off(here)
+            here = self._position(self.options.stream.link_timeout_s)
+        else:
+            if not self.backend.status().armed:
+                raise FlightError("the vehicle is not armed: arm it and take off first, or pass --arm")
+            frame = self._frame(here)
         self.frame = frame
         self._stage(f"frame: {frame.describe()}")
         self._apply_vehicle_limits()
@@ -365,8 +392,6 @@ class OffboardFlight:
         total = sum(s.duration_s for _, s in self.phases)
         self._stage(f"streaming {sum(len(s) for _, s in self.phases)} setpoints ({total:.1f} s) at "
                     f"{self.options.stream.rate_hz:g} Hz through {self.backend.name}")
-        self.stream_log = self.streamer.fly(self.phases)
-        return self.report(self.stream_log)
 
     def report(self, stream_log) -> FlightReport:  # noqa: ANN001 - StreamLog, partial logs included
         """The report of a (possibly aborted) flight of this plan."""

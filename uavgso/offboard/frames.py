@@ -19,9 +19,10 @@ home, z = height above home) becomes a local NED setpoint in three steps:
 Both directions are exact to micrometres over a mission area (the inverse neglects the height of the
 tangent plane above the ellipsoid, d^2 / 2R, in the horizontal conversion: 3 um at 500 m).
 
-:func:`frame_from_vehicle` builds it from GPS_GLOBAL_ORIGIN and the ground (or HOME_POSITION); :func:`frame_from_here`
-from the vehicle's current local position when it stands at the plan's start (no GPS); and
-:meth:`LocalFrame.identity` when the vehicle's local origin *is* the plan's home on the ground.
+:func:`frame_from_vehicle` builds it from GPS_GLOBAL_ORIGIN and the ground (or HOME_POSITION); without a
+global origin, :func:`frame_from_home` from HOME_POSITION's geodetic and local positions (a vehicle already
+flying), :func:`frame_from_here` from the vehicle's current local position when it stands at the plan's
+start; and :meth:`LocalFrame.identity` when the vehicle's local origin *is* the plan's home on the ground.
 See docs/frames-and-altitudes.md.
 """
 
@@ -132,14 +133,32 @@ def frame_from_vehicle(plan_home: Home, origin: GeoPoint, home: GeoPoint | None,
     return LocalFrame(plan_home, origin, float(origin.alt_m - ground_amsl), (0.0, 0.0), method)
 
 
-def frame_from_here(plan_home: Home, plan_point_enu: ArrayLike, local_ned_now: ArrayLike) -> LocalFrame:
+def frame_from_here(plan_home: Home, plan_point_enu: ArrayLike, local_ned_now: ArrayLike,
+                    ground_down_m: float | None = None) -> LocalFrame:
     """The mapping that puts ``plan_point_enu`` (a plan point on the ground, z = 0: typically below the
-    start) at the vehicle's current local position: for a vehicle without a global origin that stands
-    where the plan begins."""
+    start) horizontally at the vehicle's current local position: for a vehicle without a global origin that
+    stands (or hovers) where the plan begins. Plan z = 0 is ``ground_down_m`` (the local D of the ground,
+    e.g. its home's) if given, else the vehicle's own D: it stands on that ground."""
     p = np.asarray(plan_point_enu, dtype=np.float64).reshape(3)
     here = np.asarray(local_ned_now, dtype=np.float64).reshape(3)
     offset = (float(here[0] - p[1]), float(here[1] - p[0]))
-    return LocalFrame(plan_home, None, float(here[2] + p[2]), offset, "vehicle position at the plan's start")
+    if ground_down_m is None:
+        return LocalFrame(plan_home, None, float(here[2] + p[2]), offset, "vehicle position at the plan's start")
+    return LocalFrame(plan_home, None, float(ground_down_m), offset,
+                      "vehicle position above the plan's start + HOME_POSITION's local height")
+
+
+def frame_from_home(plan_home: Home, home: GeoPoint, home_local_ned: ArrayLike) -> LocalFrame:
+    """The mapping from the vehicle's home alone (no GPS_GLOBAL_ORIGIN): HOME_POSITION gives home both
+    geodetically (where it is in the plan) and in the vehicle's local frame (x, y, z), which ties the two
+    frames together; plan z = 0 is home's local D (home is the ground where the vehicle armed)."""
+    local = np.asarray(home_local_ned, dtype=np.float64).reshape(3)
+    values = (home.lat_deg, home.lon_deg, *local)
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError("HOME_POSITION is not finite")
+    in_plan = geodetic_to_enu(home.lat_deg, home.lon_deg, 0.0, plan_home)[0]
+    offset = (float(local[0] - in_plan[1]), float(local[1] - in_plan[0]))
+    return LocalFrame(plan_home, None, float(local[2]), offset, "HOME_POSITION (geodetic and local)")
 
 
 def yaw_enu_to_ned_deg(yaw_enu_rad: ArrayLike) -> FloatArray:

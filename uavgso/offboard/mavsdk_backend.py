@@ -240,12 +240,13 @@ class MavsdkBackend:
             origin = GeoPoint(o.latitude_deg, o.longitude_deg, o.altitude_m)
         except TelemetryError as exc:
             log.warning("MAVSDK got no GPS_GLOBAL_ORIGIN: %s", exc)
-        fresh: list[GeoPoint] = []
+        fresh: list[tuple[GeoPoint, tuple[float, float, float]]] = []
 
         def on_home(message: Any, _user_data: Any = None) -> None:
             try:
                 f = json.loads(message.fields_json)
-                fresh.append(GeoPoint(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000.0))
+                fresh.append((GeoPoint(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000.0),
+                              (float(f["x"]), float(f["y"]), float(f["z"]))))
             except (ValueError, KeyError, TypeError) as exc:
                 log.warning("unreadable HOME_POSITION: %s", exc)
 
@@ -259,7 +260,7 @@ class MavsdkBackend:
         finally:
             self._direct.unsubscribe_message(handle)
         if fresh:
-            return VehicleGeo(origin, fresh[-1])
+            return VehicleGeo(origin, *fresh[-1])
         h = self._telemetry.home()
         values = (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
         home = GeoPoint(*values) if all(math.isfinite(v) for v in values) else None

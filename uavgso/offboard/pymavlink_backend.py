@@ -220,7 +220,7 @@ class PymavlinkBackend:
     def geo(self, timeout_s: float) -> VehicleGeo:
         """GPS_GLOBAL_ORIGIN and a fresh HOME_POSITION, each asked for with MAV_CMD_REQUEST_MESSAGE."""
         conn = self.connection
-        origin = home = None
+        origin = home = home_local = None
         deadline = time.monotonic() + timeout_s
         next_ask = 0.0
         with conn.subscribe("GPS_GLOBAL_ORIGIN", "HOME_POSITION") as sub:
@@ -240,8 +240,8 @@ class PymavlinkBackend:
                 if msg.get_type() == "GPS_GLOBAL_ORIGIN":
                     origin = point
                 else:
-                    home = point
-        return VehicleGeo(origin, home)
+                    home, home_local = point, (float(msg.x), float(msg.y), float(msg.z))
+        return VehicleGeo(origin, home, home_local)
 
     def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
         """The named parameters' values (PARAM_REQUEST_READ, asked again every 0.5 s); missing ones are left out.

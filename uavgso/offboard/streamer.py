@@ -154,6 +154,8 @@ class OffboardStreamer:
         self._abort_reason: str | None = None
         self._abort_lock = threading.Lock()
         self._last_sent: Setpoint | None = None
+        #: The log of the flight under way or last flown (read it after an interrupt: did the hold take?).
+        self.log: StreamLog | None = None
 
     def abort(self, reason: str) -> None:
         """Ask a running flight to stop safely (thread-safe); it then raises OffboardAborted(reason)."""
@@ -170,6 +172,7 @@ class OffboardStreamer:
         opts = self.options
         flight = StreamLog(self.backend.name, self.backend.autopilot, opts.time_scale, opts.rate_hz,
                            [PhaseLog(name, series) for name, series in phases])
+        self.log = flight
         scheduler = RateScheduler(opts.rate_hz, opts.time_scale)
         flight.stats = scheduler.stats
         try:
@@ -439,8 +442,11 @@ class OffboardStreamer:
         deadline = time.monotonic() + self.options.hold_timeout_s
         accepted = False
         try:
-            # Keep streaming until the vehicle has accepted hold and its heartbeat shows it left offboard
-            # (or the time is up): stopping the stream first would leave it in offboard without setpoints.
+            # Keep streaming until the vehicle has accepted hold (or the time is up): stopping the stream
+            # first would leave it in offboard without setpoints. Both autopilots answer DO_SET_MODE once
+            # the mode has changed, so an accepted answer ends the stream at once; until the switch into
+            # offboard was itself confirmed, that answer could be the switch's own, so then only the
+            # heartbeat, showing the vehicle out of offboard, confirms it.
             while time.monotonic() < deadline:
                 scheduler.wait()
                 if keep is not None:
@@ -461,7 +467,7 @@ class OffboardStreamer:
                     request = self._command_hold(urgent)
                     retry_at = time.monotonic() + _HOLD_RETRY_S
                 accepted = accepted or bool(answer)
-                if accepted and mode and not modes.is_offboard(self.backend.autopilot, mode):
+                if accepted and (in_offboard or (mode and not modes.is_offboard(self.backend.autopilot, mode))):
                     break
         finally:
             flight.hold_confirmed = accepted
