@@ -66,7 +66,7 @@ def fly(connection: str, witness: str, mission: Path, *args: str, timeout_s: flo
 @dataclass
 class Signalled:
     """A ``uavgso fly`` stopped by a signal mid-trajectory: its exit, stderr, the witness track, and the
-    modes the vehicle's heartbeats showed after uavgso had exited."""
+    modes of the vehicle's heartbeats that arrived after uavgso had exited."""
 
     code: int
     stderr: str
@@ -97,11 +97,14 @@ def fly_and_signal(connection: str, witness: str, autopilot: str, mission: Path,
         time.sleep(into_offboard_s)
         proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=30)
-        seen: list[str] = []
+        seen: list[str] = []  # from heartbeats that arrived after the exit (the last one before may be older)
+        last = recorder.conn.vehicle_heartbeat
         until = time.monotonic() + watch_after_s
         while time.monotonic() < until:
-            seen.append(mode())
-            time.sleep(0.1)
+            if recorder.conn.vehicle_heartbeat is not last:
+                last = recorder.conn.vehicle_heartbeat
+                seen.append(mode())
+            time.sleep(0.02)
     finally:
         if proc.poll() is None:
             proc.kill()
