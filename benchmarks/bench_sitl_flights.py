@@ -7,6 +7,7 @@ from the planned path, tracking error against the setpoints in time) and the wit
 points inside the obstacles inflated by the safety margin, minimum clearance), and the wall time.
 
     python benchmarks/bench_sitl_flights.py [--autopilot px4|ardupilot] [--maps map1,map2] [--modes offboard,auto]
+        [--fly-args '--correction-p 1']
 
 Needs the SITL bundles (../shared/sitl, or UAVGSO_SITL_BUNDLES / UAVGSO_PX4_SITL / UAVGSO_ARDUPILOT_SITL, as
 for the tests); each autopilot is started fresh through sitl/sitl.sh and stopped at the end.
@@ -63,6 +64,7 @@ def main() -> int:
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), action="append")
     p.add_argument("--maps", default="map1,map2,map3")
     p.add_argument("--modes", default="offboard-pymavlink,offboard-mavsdk,auto")
+    p.add_argument("--fly-args", default="", help="more options for the offboard flights, e.g. '--correction-p 1'")
     args = p.parse_args()
     print("| autopilot | map | mode | exit | report: deviation max / RMS (m) | report: tracking max / RMS (m) | "
           "witness: deviation max / RMS (m) | witness: points inside | witness: min clearance (m) | corridor (m) | wall | "
@@ -91,7 +93,7 @@ def main() -> int:
                         else:
                             backend = mode.split("-", 1)[1]
                             flight = fly(connection if backend == "pymavlink" else mavsdk_url, witness, path,
-                                         "--backend", backend)
+                                         "--backend", backend, *args.fly_args.split())
                         return_home(connection, HOME)
                         print(row(kind, mission, mode, flight, witness_check(spec, flight.track, reference)), flush=True)
             finally:

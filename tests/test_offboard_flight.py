@@ -369,3 +369,35 @@ def test_an_airborne_vehicle_without_a_global_origin_is_placed_by_its_home(map1_
     assert not bad.any(), (flown[bad][:5], len(flown), flight.frame.describe(), truth.describe())
     assert report.reached_goal and np.linalg.norm(here - np.asarray(spec.goal)) < 0.5
     assert "HOME_POSITION" in flight.frame.method
+
+
+# ------------------------------------------------------------------------------------------- braking
+
+@pytest.mark.parametrize("brake_s", [1.5, 0.0])
+def test_leaving_the_corridor_brakes_in_offboard_then_holds(map1_flight, planned, brake_s):
+    """On a corridor violation the last setpoint is streamed at rest until the vehicle has slowed (the
+    autopilot's own hold brakes gently: PX4 SIH went 1-1.4 m past the trip point), and hold follows."""
+    fake, sim = sim_at_start(map1_flight, "px4", speedup=SPEEDUP)
+    with fake:
+        backend = make_backend("pymavlink", fake)
+        backend.open()
+        try:
+            opts = FlightOptions(stream=options(brake_s=brake_s).stream, arm=True, acceleration=False,
+                                 corridor_m=0.02)
+            flight = OffboardFlight(backend, map1_flight, planned.problem.world, planned.trajectory, opts)
+            with pytest.raises(OffboardAborted) as caught:
+                flight.run()
+        finally:
+            backend.close()
+    assert "left the corridor" in str(caught.value) and caught.value.log.hold_confirmed
+    hold = modes.mode_for_role("px4", "hold")
+    held_at = max(c.vehicle_s for c in sim.commands if c.command == 176 and int(c.params[1]) == hold.param2)
+    before = [s for s in sim.setpoints if s.vehicle_s < held_at]
+    moving = max(s.vehicle_s for s in before if any(s.velocity))
+    at_rest = [s for s in before if s.vehicle_s > moving]
+    if brake_s == 0:
+        assert len(at_rest) <= 1  # hold right after the last moving setpoint
+    else:
+        assert len(at_rest) >= 2 and len({s.position for s in at_rest}) == 1  # braked towards one point
+        assert held_at - moving <= brake_s + 0.2
+        assert modes.is_holding("px4", sim.mode)

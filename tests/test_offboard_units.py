@@ -10,7 +10,9 @@ import pytest
 
 from uavgso.mission.items import GeoPoint
 from uavgso.offboard import modes
-from uavgso.offboard.frames import LocalFrame, frame_from_here, frame_from_vehicle, yaw_enu_to_ned_deg
+from uavgso.offboard.correction import CorrectionOptions, TrackingCorrection
+from uavgso.offboard.frames import (LocalFrame, frame_from_here, frame_from_home, frame_from_vehicle,
+                                    yaw_enu_to_ned_deg)
 from uavgso.offboard.pymavlink_backend import type_mask
 from uavgso.offboard.scheduler import RateScheduler
 from uavgso.offboard.setpoints import path_yaw_deg, rest_to_rest, sample_setpoints, series_to_enu
@@ -142,3 +144,41 @@ def test_scheduler_keeps_absolute_deadlines_in_vehicle_time():
     assert sched.stats.ticks == 8
     with pytest.raises(ValueError):
         RateScheduler(0.0)
+
+
+# ------------------------------------------------------------------------------------------- correction
+
+def test_correction_adds_the_proportional_part_to_the_integral_and_bounds_the_sum():
+    corr = TrackingCorrection(CorrectionOptions(gain_per_s=0.5, proportional=1.0, limit_m=0.5))
+    corr.update([0.2, 0.0, 0.0], 0.0)  # first update: no time has passed, so only the proportional part
+    assert corr.offset == pytest.approx([0.2, 0.0, 0.0])
+    corr.update([0.2, 0.0, 0.0], 0.1)  # integral 0.5 * 0.1 * 0.2 = 0.01
+    assert corr.offset == pytest.approx([0.21, 0.0, 0.0])
+    corr.update([0.0, 0.0, 0.0], 0.2)  # the error is gone: the integral stays, the proportional part goes
+    assert corr.offset == pytest.approx([0.01, 0.0, 0.0])
+    corr.update([0.0, 3.0, 0.0], 0.3)
+    assert np.linalg.norm(corr.offset) == pytest.approx(0.5)  # bounded
+    corr.update(None, 0.4)  # no fresh position: only the (decaying) integral is left
+    assert np.linalg.norm(corr.offset) < 0.2
+
+
+def test_correction_options_refuse_negative_or_infinite_gains():
+    for bad in ({"proportional": -1.0}, {"gain_per_s": math.inf}, {"limit_m": math.nan}):
+        with pytest.raises(ValueError):
+            CorrectionOptions(**bad)
+
+
+# ------------------------------------------------------------------------------------------- frame from home
+
+def test_frame_from_home_ties_the_geodetic_home_to_its_local_position():
+    from uavgso.geo import enu_to_geodetic
+    from uavgso.spec import Home
+
+    plan_home = Home(lat_deg=47.397742, lon_deg=8.545594, alt_amsl_m=488.0)
+    lat, lon, _ = enu_to_geodetic(np.array([[3.0, -2.0, 0.0]]), plan_home)  # the vehicle's home, 3 m E, 2 m S
+    frame = frame_from_home(plan_home, GeoPoint(float(lat[0]), float(lon[0]), 490.0), (10.0, 20.0, -1.5))
+    # the vehicle's home (local NED 10, 20, -1.5) is plan point (3, -2, 0); 2 m above it is (3, -2, 2)
+    assert frame.enu_to_ned([3.0, -2.0, 2.0])[0] == pytest.approx([10.0, 20.0, -3.5], abs=1e-6)
+    assert frame.ned_to_enu([[10.0, 20.0, -1.5]])[0] == pytest.approx([3.0, -2.0, 0.0], abs=1e-6)
+    with pytest.raises(ValueError):
+        frame_from_home(plan_home, GeoPoint(float(lat[0]), float(lon[0]), 490.0), (math.nan, 0.0, 0.0))

@@ -113,6 +113,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--correction-gain", type=float, default=0.6, metavar="G",
                    help="integral gain (1/s) of the correction that removes the vehicle's slow offset from the "
                         "trajectory (default 0.6; 0 turns it off)")
+    p.add_argument("--correction-p", type=float, default=0.0, metavar="K",
+                   help="proportional gain of that correction on the vehicle's current error across the path "
+                        "(default 0: off; it adds to the autopilot's own position gain)")
     p.add_argument("--yaw", default="path", metavar="path|DEG",
                    help="yaw along the path (default) or fixed, in degrees from north (clockwise); --mode auto "
                         "always flies a fixed heading (DEG, north for 'path')")
@@ -217,11 +220,13 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
             raise UsageError(f"--yaw must be 'path' or a number of degrees, got {args.yaw!r}") from None
     from ..offboard.correction import CorrectionOptions
 
-    if not (args.correction_gain >= 0 and math.isfinite(args.correction_gain)):
-        raise UsageError(f"--correction-gain must be a finite number >= 0, got {args.correction_gain:g}")
+    for flag, value in (("--correction-gain", args.correction_gain), ("--correction-p", args.correction_p)):
+        if not (value >= 0 and math.isfinite(value)):
+            raise UsageError(f"{flag} must be a finite number >= 0, got {value:g}")
     stream = stream_options(args.rate_hz, args.speedup, acceptance_radius_m=acceptance_radius_m,
                             link_timeout_s=args.link_timeout_s,
-                            correction=CorrectionOptions(gain_per_s=args.correction_gain))
+                            correction=CorrectionOptions(gain_per_s=args.correction_gain,
+                                                     proportional=args.correction_p))
     return FlightOptions(stream=stream, arm=args.arm, yaw=yaw, acceleration=args.accel, origin=args.origin,
                          max_lead_in_m=args.max_lead_in_m, corridor_m=args.corridor_m, takeoff_height_m=args.takeoff_m,
                          trajectory_mode=args.trajectory)

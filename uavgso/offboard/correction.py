@@ -28,43 +28,52 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class CorrectionOptions:
-    """``gain_per_s`` the integral gain (0 turns the correction off), ``limit_m`` the largest offset."""
+    """``gain_per_s`` the integral gain (0 turns it off), ``proportional`` a gain on the current error (0:
+    none; it adds to the autopilot's own position gain), ``limit_m`` the largest offset."""
 
     gain_per_s: float = 0.6
     limit_m: float = 0.5
+    proportional: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("gain_per_s", "limit_m"):
+        for name in ("gain_per_s", "limit_m", "proportional"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
 
     @property
     def enabled(self) -> bool:
-        return self.gain_per_s > 0 and self.limit_m > 0
+        return (self.gain_per_s > 0 or self.proportional > 0) and self.limit_m > 0
 
 
 class TrackingCorrection:
-    """The integral offset (local NED metres) added to setpoint positions."""
+    """The offset (local NED metres) added to setpoint positions: integral plus proportional, bounded."""
 
     def __init__(self, options: CorrectionOptions = CorrectionOptions()) -> None:
         self.options = options
         self.offset = np.zeros(3)
+        self._integral = np.zeros(3)
         self._last_s: float | None = None
 
     def update(self, error_ned: ArrayLike | None, now_s: float) -> FloatArray:
-        """Integrate ``error_ned`` (reference minus measured position; None: no fresh position, the offset
-        decays instead) over the vehicle seconds since the last update; returns the offset."""
+        """Integrate ``error_ned`` (reference minus measured position; None: no fresh position, the integral
+        decays and the proportional part is dropped) over the vehicle seconds since the last update;
+        returns the offset."""
         dt = 0.0 if self._last_s is None else min(max(now_s - self._last_s, 0.0), 0.2)
         self._last_s = now_s
         opts = self.options
         if not opts.enabled:
             return self.offset
         if error_ned is None:
-            self.offset *= math.exp(-dt)  # forget within about a second without telemetry
+            self._integral *= math.exp(-dt)  # forget within about a second without telemetry
+            self.offset = self._integral.copy()
             return self.offset
-        self.offset = self.offset + opts.gain_per_s * dt * np.asarray(error_ned, dtype=np.float64)
-        norm = float(np.linalg.norm(self.offset))
-        if norm > opts.limit_m:
-            self.offset *= opts.limit_m / norm
+        error = np.asarray(error_ned, dtype=np.float64)
+        self._integral = _bounded(self._integral + opts.gain_per_s * dt * error, opts.limit_m)
+        self.offset = _bounded(self._integral + opts.proportional * error, opts.limit_m)
         return self.offset
+
+
+def _bounded(vector: FloatArray, limit: float) -> FloatArray:
+    norm = float(np.linalg.norm(vector))
+    return vector * (limit / norm) if norm > limit else vector

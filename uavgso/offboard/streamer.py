@@ -57,6 +57,10 @@ class StreamOptions:
     link_timeout_s: float = 1.5
     mode_timeout_s: float = 3.0
     hold_timeout_s: float = 3.0  # PX4 heartbeats come at 1 Hz: the new mode shows up to 1 s after the ACK
+    #: On leaving the corridor the vehicle is first braked in offboard, to the last setpoint at rest, for up
+    #: to this many vehicle seconds (until slower than _BRAKED_M_S), then held: the autopilot's own hold
+    #: brakes on a gentle, jerk-limited profile (PX4 SIH: 1-1.4 m past the trip point). 0: hold at once.
+    brake_s: float = 1.5
     settle_timeout_s: float = 10.0
     acceptance_radius_m: float = 0.5
     check_clock: bool = True
@@ -67,6 +71,8 @@ class StreamOptions:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise UsageError(f"{name} must be positive, got {value}")
+        if not (self.brake_s >= 0 and math.isfinite(self.brake_s)):
+            raise UsageError(f"brake_s must be a finite number >= 0, got {self.brake_s}")
         if self.prestream_s < 1.0:
             raise UsageError(f"prestream_s must be at least 1 s (PX4 needs a running stream), got {self.prestream_s}")
 
@@ -126,10 +132,12 @@ class OffboardAborted(FlightError):
 class _Stop(Exception):
     """Internal: leave the stream loop for the safe stop (urgent = brake)."""
 
-    def __init__(self, reason: str, urgent: bool = True, usage: bool = False, command_hold: bool = True) -> None:
+    def __init__(self, reason: str, urgent: bool = True, usage: bool = False, command_hold: bool = True,
+                 brake: bool = False) -> None:
         super().__init__(reason)
         self.reason = reason
         self.urgent = urgent
+        self.brake = brake  # brake in offboard before the hold (the vehicle left its corridor)
         self.usage = usage
         self.command_hold = command_hold  # False when the vehicle already left offboard: do not override that
 
@@ -139,6 +147,7 @@ ProgressFn = Callable[[Progress], None]
 MonitorFn = Callable[[PositionSample], str | None]
 _FRESH_POSITION_S = 0.3  # older positions do not feed the tracking correction
 _ALONG_MIN_SPEED_M_S = 0.2  # below this reference speed the whole error is corrected
+_BRAKED_M_S = 0.3  # braking in offboard ends below this speed
 
 
 class OffboardStreamer:
@@ -182,7 +191,7 @@ class OffboardStreamer:
             self._settle(flight, scheduler)
         except _Stop as stop:
             if stop.command_hold:
-                self._safe_stop(flight, scheduler, urgent=stop.urgent)
+                self._safe_stop(flight, scheduler, urgent=stop.urgent, brake=stop.brake)
             else:
                 self._stop_stream(flight)
             flight.outcome = stop.reason
@@ -225,7 +234,7 @@ class OffboardStreamer:
                 reason = self.monitor(sample)
                 if reason is not None:
                     flight.violation = reason
-                    raise _Stop(reason)
+                    raise _Stop(reason, brake=True)
         status = self.backend.status()
         now = time.monotonic() if now is None else now
         with self._abort_lock:
@@ -420,8 +429,24 @@ class OffboardStreamer:
             log.warning("could not command hold: %s", exc)
             return None
 
-    def _safe_stop(self, flight: StreamLog, scheduler: RateScheduler, *, urgent: bool) -> None:
-        """Hold first (still streaming the last setpoint), then stop the stream; never raises."""
+    def _brake(self, flight: StreamLog, scheduler: RateScheduler, keep: Setpoint) -> None:
+        """Stream ``keep`` (the last setpoint, at rest) until the vehicle is slower than _BRAKED_M_S, for at
+        most ``brake_s``; stops early when the link goes quiet or the vehicle leaves offboard."""
+        deadline = time.monotonic() + self.options.brake_s / self.options.time_scale
+        while time.monotonic() < deadline:
+            scheduler.wait()
+            self._send(flight, keep)
+            flight.positions.extend(self.backend.drain_positions())
+            status = self.backend.status()
+            if time.monotonic() - status.last_heard_s > self.options.link_timeout_s or \
+                    (status.mode and not modes.is_offboard(self.backend.autopilot, status.mode)):
+                return
+            if status.position is not None and math.hypot(*status.position.velocity_ned_m_s) < _BRAKED_M_S:
+                return
+
+    def _safe_stop(self, flight: StreamLog, scheduler: RateScheduler, *, urgent: bool, brake: bool = False) -> None:
+        """Hold first (still streaming the last setpoint), then stop the stream; never raises. With
+        ``brake``, the vehicle is first braked in offboard (:meth:`_brake`)."""
         if math.isnan(flight.mode_requested_wall_s):
             # never asked into offboard (it still holds after its takeoff): stop, and make sure it holds
             self._stop_stream(flight)
@@ -437,6 +462,11 @@ class OffboardStreamer:
         last = self._last_sent
         keep = Setpoint(last.position_ned_m, (0.0, 0.0, 0.0), None, last.yaw_deg) if last is not None else None
         in_offboard = not math.isnan(flight.offboard_confirmed_wall_s)
+        if brake and in_offboard and keep is not None and self.options.brake_s > 0:
+            try:
+                self._brake(flight, scheduler, keep)
+            except Exception as exc:  # noqa: BLE001 - the hold must follow whatever happens here
+                log.warning("braking in offboard failed: %s", exc)
         request = self._command_hold(urgent)
         retry_at = time.monotonic() + _HOLD_RETRY_S
         deadline = time.monotonic() + self.options.hold_timeout_s
