@@ -7,7 +7,9 @@
    in the vehicle's time; a late scheduler jumps to the setpoint due now rather than falling behind.
 3. **Settle** on the last setpoint until the vehicle is within the acceptance radius of it.
 4. **Safe stop**: command hold (PX4 AUTO.LOITER, ArduPilot LOITER, or BRAKE when aborting) *while still
-   streaming*, and only then stop the stream, so the vehicle is never left in offboard without setpoints.
+   streaming*, and stop the stream once the vehicle has accepted it, so the vehicle is never left in
+   offboard without setpoints. After a corridor violation the vehicle is first braked in offboard (the
+   last setpoint at rest, until it has slowed, at most ``brake_s``): the autopilots' holds brake gently.
 
 A watchdog checks on every tick: nothing heard from the vehicle (heartbeat or position) for
 ``link_timeout_s`` wall seconds, the vehicle leaving offboard by itself (pilot, failsafe), or an
