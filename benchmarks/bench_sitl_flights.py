@@ -46,7 +46,7 @@ def stop(kind: str, workdir: Path) -> None:
     subprocess.run([str(ROOT / "sitl" / "sitl.sh"), kind, "stop", str(workdir)], check=False, timeout=60)
 
 
-def row(kind: str, mission: str, mode: str, flight, check) -> str:
+def row(kind: str, mission: str, mode: str, flight, check, truth) -> str:
     r = flight.report or {}
     dev = (f"{r['max_deviation_m']:.2f} / {r['rms_deviation_m']:.2f}" if "max_deviation_m" in r
            else f"{r.get('max_deviation_m', float('nan')):.2f}" if r else "-")
@@ -56,7 +56,14 @@ def row(kind: str, mission: str, mode: str, flight, check) -> str:
     note = errors[-1].split(";")[0] if errors else ""
     return (f"| {kind} | {mission} | {mode} | {flight.code} | {dev} | {track} | "
             f"{check.max_deviation_m:.2f} / {check.rms_deviation_m:.2f} | {check.inside} | {check.min_clearance_m:.2f} | "
-            f"{r.get('corridor_m', '-')} | {flight.wall_s:.0f} s | {note} |")
+            f"{_truth(truth)} | {r.get('corridor_m', '-')} | {flight.wall_s:.0f} s | {note} |")
+
+
+def _truth(check) -> str:  # noqa: ANN001 - a WitnessCheck or None
+    if check is None:
+        return "- | - | -"
+    return (f"{check.max_deviation_m:.2f} / {check.rms_deviation_m:.2f} | {check.inside} / {check.collisions} | "
+            f"{check.min_clearance_m:.2f}")
 
 
 def main() -> int:
@@ -67,9 +74,10 @@ def main() -> int:
     p.add_argument("--fly-args", default="", help="more options for the offboard flights, e.g. '--correction-p 1'")
     args = p.parse_args()
     print("| autopilot | map | mode | exit | report: deviation max / RMS (m) | report: tracking max / RMS (m) | "
-          "witness: deviation max / RMS (m) | witness: points inside | witness: min clearance (m) | corridor (m) | wall | "
-          "error |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "witness: deviation max / RMS (m) | witness: points inside | witness: min clearance (m) | "
+          "truth: deviation max / RMS (m) | truth: points inside inflated / raw obstacles | truth: min clearance (m) | "
+          "corridor (m) | wall | error |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for kind in args.autopilot or ["px4", "ardupilot"]:
         connection, witness, mavsdk_url = LINKS[kind]
         with tempfile.TemporaryDirectory(prefix=f"bench-{kind}-") as tmp:
@@ -95,7 +103,9 @@ def main() -> int:
                             flight = fly(connection if backend == "pymavlink" else mavsdk_url, witness, path,
                                          "--backend", backend, *args.fly_args.split())
                         return_home(connection, HOME)
-                        print(row(kind, mission, mode, flight, witness_check(spec, flight.track, reference)), flush=True)
+                        truth = witness_check(spec, flight.truth, reference) if flight.truth is not None else None
+                        print(row(kind, mission, mode, flight, witness_check(spec, flight.track, reference), truth),
+                              flush=True)
             finally:
                 stop(kind, workdir)
     return 0

@@ -17,7 +17,7 @@ from uavgso.geometry import World
 from uavgso.offboard.corridor import polyline_distance
 from uavgso.spec import load_mission
 
-from .flights import FLIGHT_MISSIONS, Flight, assert_held_on_leaving_the_corridor, fly, return_home
+from .flights import FLIGHT_MISSIONS, Flight, assert_held_on_leaving_the_corridor, assert_truth_clear, fly, return_home
 
 MAPS = ("map1", "map2", "map3")
 
@@ -45,6 +45,7 @@ def assert_completed_in_corridor(flight: Flight, name: str) -> None:
     world = World.from_spec(spec, margin=spec.safety_margin_m)
     inside = world.inside_inflated(track.enu)
     assert not inside.any(), f"the witness saw the vehicle inside an inflated obstacle at {track.enu[inside][0]}"
+    assert_truth_clear(flight, spec, inflated=True)
     to_goal = flight.track.between(report["started_wall_s"], report["goal_wall_s"])
     off = polyline_distance(to_goal.enu, np.array(report["flight_path_enu"]))
     # the same track, 10 Hz, from another message (its estimate's global form)
@@ -58,5 +59,6 @@ def check_map(sitl, name: str) -> None:  # noqa: ANN001
         spec = load_mission(FLIGHT_MISSIONS / f"{name}.yaml")
         inside = World.from_spec(spec, margin=spec.safety_margin_m).inside_inflated(flight.track.enu)
         assert not inside.any(), "the witness saw the held vehicle inside an inflated obstacle"
+        assert_truth_clear(flight, spec, inflated=False)
     else:
         assert_completed_in_corridor(flight, name)

@@ -21,7 +21,7 @@ import numpy as np
 
 from uavgso.geometry import World
 from uavgso.link.connection import Connection
-from uavgso.link.recorder import RecordedTrack, TrackRecorder
+from uavgso.link.recorder import TRUTH, RecordedTrack, TrackRecorder
 from uavgso.mission.items import GeoPoint
 from uavgso.offboard import modes
 from uavgso.offboard.corridor import polyline_distance
@@ -38,19 +38,27 @@ RTL_PARAMS = {"px4": {"RTL_RETURN_ALT": 7.0, "RTL_DESCEND_ALT": 7.0},
 
 @dataclass
 class Flight:
-    """One ``uavgso fly`` run: exit code, its JSON report (None if it printed none), stderr, the witness track."""
+    """One ``uavgso fly`` run: exit code, its JSON report (None if it printed none), stderr, the witness track
+    (the vehicle's GLOBAL_POSITION_INT) and the simulator's truth (None if the SITL sent none)."""
 
     code: int
     report: dict[str, Any] | None
     stderr: str
     track: RecordedTrack
     wall_s: float
+    truth: RecordedTrack | None = None
+
+
+def witness_on(connection: str, home) -> TrackRecorder:  # noqa: ANN001 - a spec.Home
+    """A started recorder of the vehicle's estimate and the simulator's truth on ``connection``."""
+    return TrackRecorder(Connection(connection, source_system=251, heartbeat_timeout_s=30.0), home,
+                         sources=("GLOBAL_POSITION_INT", *TRUTH)).start()
 
 
 def fly(connection: str, witness: str, mission: Path, *args: str, timeout_s: float = 300.0) -> Flight:
     """``uavgso fly MISSION --connection CONNECTION --arm --json ARGS`` with a witness on ``witness``."""
     spec = load_mission(mission)
-    recorder = TrackRecorder(Connection(witness, source_system=251, heartbeat_timeout_s=30.0), spec.home).start()
+    recorder = witness_on(witness, spec.home)
     started = time.monotonic()
     try:
         proc = subprocess.run([sys.executable, "-m", "uavgso", "fly", str(mission), "--connection", connection,
@@ -59,14 +67,16 @@ def fly(connection: str, witness: str, mission: Path, *args: str, timeout_s: flo
         track = recorder.stop()
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     report = json.loads(lines[-1]) if lines else None
-    return Flight(proc.returncode, report, proc.stderr, track.between(started, time.monotonic()),
-                  time.monotonic() - started)
+    ended = time.monotonic()
+    truth = recorder.truth()
+    return Flight(proc.returncode, report, proc.stderr, track.between(started, ended), ended - started,
+                  truth.between(started, ended) if truth is not None else None)
 
 
 @dataclass
 class Signalled:
-    """A ``uavgso fly`` stopped by a signal mid-trajectory: its exit, stderr, the witness track, and the
-    modes of the vehicle's heartbeats that arrived after uavgso had exited."""
+    """A ``uavgso fly`` stopped by a signal mid-trajectory: its exit, stderr, the witness track (the truth
+    where the SITL sends it), and the modes of the vehicle's heartbeats that arrived after uavgso had exited."""
 
     code: int
     stderr: str
@@ -80,7 +90,7 @@ def fly_and_signal(connection: str, witness: str, autopilot: str, mission: Path,
     in offboard; then the vehicle's modes are watched for ``watch_after_s`` (a hold that did not take would
     show offboard, or the failsafe's mode)."""
     spec = load_mission(mission)
-    recorder = TrackRecorder(Connection(witness, source_system=251, heartbeat_timeout_s=30.0), spec.home).start()
+    recorder = witness_on(witness, spec.home)
     started = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-m", "uavgso", "fly", str(mission), "--connection", connection,
                              "--arm"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
@@ -109,7 +119,8 @@ def fly_and_signal(connection: str, witness: str, autopilot: str, mission: Path,
         if proc.poll() is None:
             proc.kill()
         track = recorder.stop()
-    return Signalled(proc.returncode, stderr, track.between(started, time.monotonic()), seen)
+    truth = recorder.truth()
+    return Signalled(proc.returncode, stderr, (truth or track).between(started, time.monotonic()), seen)
 
 
 @dataclass(frozen=True)
@@ -123,6 +134,7 @@ class WitnessCheck:
     max_deviation_m: float
     rms_deviation_m: float
     min_clearance_m: float
+    collisions: int = 0  # points inside the raw obstacles
 
 
 def planned_path(spec: MissionSpec) -> np.ndarray:
@@ -134,14 +146,16 @@ def planned_path(spec: MissionSpec) -> np.ndarray:
 def witness_check(spec: MissionSpec, track: RecordedTrack, path: np.ndarray) -> WitnessCheck:
     world = World.from_spec(spec, margin=spec.safety_margin_m)
     enu = track.enu
+    inside = int(world.inside_inflated(enu).sum())
+    collisions = int(World.from_spec(spec, margin=0.0).inside_inflated(enu).sum())
     near_start = np.flatnonzero(np.linalg.norm(enu - path[0], axis=1) < spec.corridor_m)
     near_goal = np.flatnonzero(np.linalg.norm(enu - path[-1], axis=1) < spec.vehicle.acceptance_radius_m)
     if not len(near_start) or not len(near_goal):
-        return WitnessCheck(len(enu), int(world.inside_inflated(enu).sum()), np.inf, np.inf, -np.inf)
+        return WitnessCheck(len(enu), inside, np.inf, np.inf, -np.inf, collisions)
     flown = enu[near_start[0]:near_goal[-1] + 1]
     deviation = polyline_distance(flown, path)
-    return WitnessCheck(len(enu), int(world.inside_inflated(enu).sum()), float(deviation.max()),
-                        float(np.sqrt(np.mean(deviation**2))), float(world.clearance(enu).min()))
+    return WitnessCheck(len(enu), inside, float(deviation.max()), float(np.sqrt(np.mean(deviation**2))),
+                        float(world.clearance(enu).min()), collisions)
 
 
 def set_params(connection: str, values: dict[str, float], timeout_s: float = 10.0) -> None:
@@ -250,9 +264,22 @@ def one_line_error(stderr: str) -> str:
     return errors[0]
 
 
+def assert_truth_clear(flight, spec, *, inflated: bool) -> None:  # noqa: ANN001
+    """Where the simulator told the truth: the vehicle never was inside an obstacle (``inflated``: nor inside
+    one inflated by the safety margin). Its estimate wanders from the truth, so this is the real check."""
+    if flight.truth is None:
+        return
+    for margin in (0.0, spec.safety_margin_m) if inflated else (0.0,):
+        inside = World.from_spec(spec, margin=margin).inside_inflated(flight.truth.enu)
+        assert not inside.any(), (f"the simulator had the vehicle inside an obstacle inflated by {margin:g} m at "
+                                  f"{np.round(flight.truth.enu[inside][0], 2).tolist()} ({inside.sum()} fixes)")
+
+
 def assert_completed_in_corridor(flight, spec, witness) -> None:  # noqa: ANN001
-    """Exit 0, a safe report, and a witness that saw the same."""
+    """Exit 0, a safe report, and a witness that saw the same (and the simulator's truth clear of the
+    inflated obstacles)."""
     assert witness.inside == 0, witness
+    assert_truth_clear(flight, spec, inflated=True)
     assert flight.code == 0, flight.stderr[-2000:]
     report = flight.report
     assert report["outcome"] == "completed" and report["reached_goal"] and report["safe"]

@@ -17,7 +17,7 @@ from uavgso.spec import load_mission
 
 from .conftest import skip_module_without_autopilots
 from .flights import (FLIGHT_MISSIONS, assert_completed_in_corridor, assert_held_on_leaving_the_corridor,
-                      fly_and_check, fly_and_signal, ready, return_home)
+                      assert_truth_clear, fly_and_check, fly_and_signal, ready, return_home)
 
 skip_module_without_autopilots()
 pytestmark = pytest.mark.sitl
@@ -35,6 +35,7 @@ def test_offboard_flight_is_safe_or_stopped(px4, mission, backend):
     flight, spec, witness = fly_and_check(px4, mission, backend)
     if flight.code == 7:
         assert_held_on_leaving_the_corridor(flight)
+        assert_truth_clear(flight, spec, inflated=False)  # braking from the corridor's edge can reach the margin
     else:
         assert_completed_in_corridor(flight, spec, witness)
 
