@@ -401,3 +401,31 @@ def test_leaving_the_corridor_brakes_in_offboard_then_holds(map1_flight, planned
         assert len(at_rest) >= 2 and len({s.position for s in at_rest}) == 1  # braked towards one point
         assert held_at - moving <= brake_s + 0.2
         assert modes.is_holding("px4", sim.mode)
+
+
+# ------------------------------------------------------------------------------------------- position accuracy
+
+@pytest.mark.parametrize("kind", ["pymavlink", "mavsdk"])
+def test_a_vehicle_less_sure_of_its_position_than_the_margin_is_not_flown(map1_flight, planned, kind):
+    """ESTIMATOR_STATUS states 0.3 m, the mission keeps 0.1 m from the obstacles: its true track could enter
+    them while its estimate stays clear (PX4 SIH grazed a wall so), so the flight is refused before arming."""
+    from uavgso.link.fake_autopilot import FakeAutopilot
+    from uavgso.link.sim_vehicle import SimConfig, SimVehicle, spawn_below_start
+
+    spec = map1_flight
+    fake = FakeAutopilot("px4", home=GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m))
+    sim = SimVehicle(fake, SimConfig(speedup=SPEEDUP, spawn=spawn_below_start(spec), origin=OFFSET_ORIGIN,
+                                     stated_accuracy_m=0.3))
+    with fake:
+        backend = make_backend(kind, fake)
+        backend.open()
+        try:
+            assert backend.position_accuracy(3.0) == pytest.approx((0.3, 0.3))
+            flight = OffboardFlight(backend, spec, planned.problem.world, planned.trajectory, options())
+            with pytest.raises(FlightError) as caught:
+                flight.run()
+        finally:
+            backend.close()
+    text = str(caught.value)
+    assert caught.value.exit_code == 7 and "0.30 m horizontally" in text and "0.1 m safety margin" in text
+    assert not sim.armed and not sim.setpoints

@@ -75,13 +75,14 @@ def fly(connection: str, witness: str, mission: Path, *args: str, timeout_s: flo
 
 @dataclass
 class Signalled:
-    """A ``uavgso fly`` stopped by a signal mid-trajectory: its exit, stderr, the witness track (the truth
-    where the SITL sends it), and the modes of the vehicle's heartbeats that arrived after uavgso had exited."""
+    """A ``uavgso fly`` stopped by a signal mid-trajectory: its exit, stderr, the witness track, the modes of
+    the vehicle's heartbeats that arrived after uavgso had exited, and the simulator's truth (if sent)."""
 
     code: int
     stderr: str
     track: RecordedTrack
     modes_after: list[str]
+    truth: RecordedTrack | None = None
 
 
 def fly_and_signal(connection: str, witness: str, autopilot: str, mission: Path, sig: signal.Signals,
@@ -119,8 +120,9 @@ def fly_and_signal(connection: str, witness: str, autopilot: str, mission: Path,
         if proc.poll() is None:
             proc.kill()
         track = recorder.stop()
-    truth = recorder.truth()
-    return Signalled(proc.returncode, stderr, (truth or track).between(started, time.monotonic()), seen)
+    truth, ended = recorder.truth(), time.monotonic()
+    return Signalled(proc.returncode, stderr, track.between(started, ended), seen,
+                     truth.between(started, ended) if truth is not None else None)
 
 
 @dataclass(frozen=True)
@@ -288,6 +290,14 @@ def assert_completed_in_corridor(flight, spec, witness) -> None:  # noqa: ANN001
     assert witness.points > 50, witness
     # the same track from another message at 10 Hz, its height from another datum (the witness's ground)
     assert witness.max_deviation_m <= spec.corridor_m + 0.25, witness
+
+
+def assert_refused_for_its_accuracy(flight) -> None:  # noqa: ANN001
+    """Exit 7 before arming: the vehicle states its position less precisely than the mission's margin."""
+    assert flight.code == 7, flight.stderr[-2000:]
+    error = one_line_error(flight.stderr)
+    assert "states its position only to" in error and "safety margin" in error, error
+    assert "armed" not in flight.stderr.replace("not armed", ""), flight.stderr[-2000:]
 
 
 def assert_held_on_leaving_the_corridor(flight) -> None:  # noqa: ANN001

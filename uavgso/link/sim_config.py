@@ -94,7 +94,9 @@ class SimConfig:
 
     ``spawn`` is where it stands on the ground (default: home), ``origin`` its local NED origin and
     GPS_GLOBAL_ORIGIN (default: home); ``global_origin=False`` withholds GPS_GLOBAL_ORIGIN (a vehicle without
-    a global fix, e.g. indoors: only its HOME_POSITION and local position tell where it is); ``physics_hz`` and ``telemetry_hz`` are wall rates.
+    a global fix, e.g. indoors: only its HOME_POSITION and local position tell where it is);
+    ``stated_accuracy_m`` the position accuracy it states in ESTIMATOR_STATUS (None: it sends none, as
+    ArduPilot); ``physics_hz`` and ``telemetry_hz`` are wall rates.
 
     Controller: ``position_gain`` / ``velocity_gain`` (1/s) horizontally, ``*_z`` vertically (None: the
     horizontal value). Limits: ``max_speed_m_s`` (any direction), ``max_climb_m_s`` / ``max_descent_m_s``
@@ -117,6 +119,7 @@ class SimConfig:
     spawn: GeoPoint | None = None
     origin: GeoPoint | None = None
     global_origin: bool = True
+    stated_accuracy_m: float | None = None
     physics_hz: float = 100.0
     telemetry_hz: float = 30.0
     max_speed_m_s: float = 10.0

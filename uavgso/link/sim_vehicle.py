@@ -87,6 +87,7 @@ MAV_RESULT_FAILED = 4
 MAVLINK_MSG_ID_LOCAL_POSITION_NED = 32
 MAVLINK_MSG_ID_GLOBAL_POSITION_INT = 33
 MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN = 49
+MAVLINK_MSG_ID_ESTIMATOR_STATUS = 230
 MAV_FRAME_LOCAL_NED = 1
 FORCE_DISARM_MAGIC = 21196
 MAV_PARAM_TYPE_REAL32 = 9
@@ -415,6 +416,11 @@ class SimVehicle:
             if not self.config.global_origin:
                 return MAV_RESULT_FAILED  # PX4 without a global origin fails the request
             self._send_origin()
+        elif wanted == MAVLINK_MSG_ID_ESTIMATOR_STATUS and self.config.stated_accuracy_m is not None:
+            a = float(self.config.stated_accuracy_m)
+            self.fake.send("estimator_status", time_usec=self.state.time_boot_ms() * 1000, flags=0, vel_ratio=0.0,
+                           pos_horiz_ratio=0.0, pos_vert_ratio=0.0, mag_ratio=0.0, hagl_ratio=0.0, tas_ratio=0.0,
+                           pos_horiz_accuracy=a, pos_vert_accuracy=a)
         elif wanted == MAVLINK_MSG_ID_LOCAL_POSITION_NED or wanted == MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             self._send_position()
         elif self._request_fallback is not None:

@@ -39,6 +39,7 @@ from ..mission.compiler import MIN_TAKEOFF_ALT_M, compile_flight_plan
 from ..mission.items import MissionPlan
 from ..mission.navigation import navigation_for
 from ..spec import MissionSpec
+from .accuracy import check_position_accuracy
 from .backend import PositionSample, fresh_position
 from .corridor import Corridor, polyline_distance
 from .frames import LocalFrame, frame_from_vehicle
@@ -70,6 +71,7 @@ class AutoOptions:
     max_lead_in_m: float = 5.0
     speed_m_s: float | None = None
     yaw_deg: float = 0.0
+    check_accuracy: bool = True  # refuse where the vehicle's stated position accuracy exceeds the margin
 
     def __post_init__(self) -> None:
         if not (self.corridor_m > 0 and math.isfinite(self.corridor_m)):
@@ -298,6 +300,8 @@ class AutoFlight:
         if status.armed:
             raise FlightError("the vehicle is armed: --mode auto takes off from the ground with the mission's "
                               "takeoff item; land and disarm it first")
+        if self.options.check_accuracy:
+            self._stage(check_position_accuracy(self.backend, self.spec.safety_margin_m))
         absolute = navigation_for(self.backend.autopilot).absolute_altitudes
         if absolute:
             self._set_home_here()

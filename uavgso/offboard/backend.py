@@ -111,6 +111,11 @@ class OffboardBackend(Protocol):
 
     def geo(self, timeout_s: float) -> VehicleGeo: ...
 
+    def position_accuracy(self, timeout_s: float) -> tuple[float, float] | None:
+        """The estimator's own statement of its position accuracy, (horizontal, vertical) metres
+        (ESTIMATOR_STATUS pos_horiz/vert_accuracy, asked for now), or None if it sends none (ArduPilot)."""
+        ...
+
     def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
         """The named float parameters the vehicle has (missing ones left out)."""
         ...

@@ -35,6 +35,7 @@ from ..mission.compiler import MIN_TAKEOFF_ALT_M
 from ..spec import MissionSpec
 from ..trajectory import Trajectory, plan_trajectory
 from .backend import OffboardBackend, PendingCommand, PositionSample, fresh_position
+from .accuracy import check_position_accuracy
 from .corridor import Corridor
 from .frames import LocalFrame, frame_from_here, frame_from_home, frame_from_vehicle
 from .limits import VehicleLimits, flight_vehicle, read_limits
@@ -76,6 +77,7 @@ class FlightOptions:
     trajectory_mode: str | None = None
     geo_timeout_s: float = 3.0
     command_timeout_s: float = 5.0
+    check_accuracy: bool = True  # refuse where the vehicle's stated position accuracy exceeds the margin
 
     def __post_init__(self) -> None:
         if self.origin not in ORIGIN_METHODS:
@@ -374,6 +376,8 @@ class OffboardFlight:
         """Everything before the stream: the frame (after arming and takeoff, with ``arm``), the vehicle's
         limits, the setpoint phases, the corridor and its monitor."""
         here = self._position(max(self.options.geo_timeout_s, self.options.stream.link_timeout_s))
+        if self.options.check_accuracy:
+            self._stage(check_position_accuracy(self.backend, self.spec.safety_margin_m))
         if self.options.arm:
             frame = self._arm_and_take_off(here)
             here = self._position(self.options.stream.link_timeout_s)

@@ -266,6 +266,28 @@ class MavsdkBackend:
         home = GeoPoint(*values) if all(math.isfinite(v) for v in values) else None
         return VehicleGeo(origin, home)
 
+    def position_accuracy(self, timeout_s: float) -> tuple[float, float] | None:
+        """ESTIMATOR_STATUS asked for through MavlinkDirect (MAVSDK's telemetry does not carry it)."""
+        got: list[tuple[float, float]] = []
+
+        def on_status(message: Any, _user_data: Any = None) -> None:
+            try:
+                f = json.loads(message.fields_json)
+                got.append((float(f["pos_horiz_accuracy"]), float(f["pos_vert_accuracy"])))
+            except (ValueError, KeyError, TypeError) as exc:
+                log.warning("unreadable ESTIMATOR_STATUS: %s", exc)
+
+        handle = self._direct.subscribe_message("ESTIMATOR_STATUS", on_status)
+        try:
+            self._track(_DirectCommand("request ESTIMATOR_STATUS", self._direct, (self._system_id(), 1), 512,
+                                       [230.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+            deadline = time.monotonic() + timeout_s
+            while not got and time.monotonic() < deadline:
+                time.sleep(0.02)
+        finally:
+            self._direct.unsubscribe_message(handle)
+        return got[-1] if got else None
+
     def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
         """The named float parameters (MAVSDK's Param plugin); missing ones are left out."""
         from mavsdk.plugins.param import Param, ParamError

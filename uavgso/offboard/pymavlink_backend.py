@@ -43,6 +43,7 @@ MSG_GPS_GLOBAL_ORIGIN = 49
 MSG_HOME_POSITION = 242
 MSG_LOCAL_POSITION_NED = 32
 MSG_GLOBAL_POSITION_INT = 33
+MSG_ESTIMATOR_STATUS = 230
 #: Telemetry a flight needs, asked for at open (ArduPilot streams nothing on a link until asked).
 STREAMS_HZ = {MSG_LOCAL_POSITION_NED: 50.0, MSG_GLOBAL_POSITION_INT: 10.0}
 
@@ -242,6 +243,27 @@ class PymavlinkBackend:
                 else:
                     home, home_local = point, (float(msg.x), float(msg.y), float(msg.z))
         return VehicleGeo(origin, home, home_local)
+
+    def position_accuracy(self, timeout_s: float) -> tuple[float, float] | None:
+        conn = self.connection
+        deadline = time.monotonic() + timeout_s
+        next_ask = 0.0
+        with conn.subscribe("ESTIMATOR_STATUS", "COMMAND_ACK") as sub:
+            while time.monotonic() < deadline:
+                if time.monotonic() >= next_ask:
+                    conn.send("command_long", target_system=conn.target_system,
+                              target_component=conn.target_component, command=MAV_CMD_REQUEST_MESSAGE,
+                              confirmation=0, param1=float(MSG_ESTIMATOR_STATUS), param2=0.0, param3=0.0,
+                              param4=0.0, param5=0.0, param6=0.0, param7=0.0)
+                    next_ask = time.monotonic() + 0.5
+                msg = sub.get(min(0.1, max(0.0, deadline - time.monotonic())))
+                if msg is None:
+                    continue
+                if msg.get_type() == "ESTIMATOR_STATUS":
+                    return float(msg.pos_horiz_accuracy), float(msg.pos_vert_accuracy)
+                if int(msg.command) == MAV_CMD_REQUEST_MESSAGE and int(msg.result) not in (0, _MAV_RESULT_IN_PROGRESS):
+                    return None  # the vehicle does not send it
+        return None
 
     def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
         """The named parameters' values (PARAM_REQUEST_READ, asked again every 0.5 s); missing ones are left out.
