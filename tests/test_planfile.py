@@ -215,25 +215,33 @@ def test_plan_without_home_cannot_be_written() -> None:
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_wpl_read_by_pymavlink_matches(tmp_path: Path, autopilot: str) -> None:
+    """pymavlink's loader (what MAVProxy's ``wp load`` uploads, line by line) reads exactly the items the
+    vehicle must hold: for ArduPilot home on line 0 (its seq 0), for PX4 the mission from line 0 (the
+    planned home is only a comment, which the loader skips)."""
     from pymavlink import mavwp
 
     plan = make_plan(autopilot, end="loiter", loiter_time_s=4)
     path = write_wpl(plan, tmp_path / "m.waypoints")
     lines = path.read_text().splitlines()
     assert lines[0] == "QGC WPL 110"
-    assert all(len(line.split("\t")) == 12 for line in lines[1:])
+    items = [line for line in lines[1:] if not line.startswith("#")]
+    assert all(len(line.split("\t")) == 12 for line in items)
+    assert len(lines) - len(items) == (1 if autopilot == "ardupilot" else 2)  # the header (and PX4's comment)
 
     loader = mavwp.MAVWPLoader()
-    assert loader.load(str(path)) == len(lines) - 1
+    assert loader.load(str(path)) == len(items) == len(plan.mission)
     wps = [loader.wp(i) for i in range(loader.count())]
-    home = wps[0]
-    assert (home.seq, home.frame, home.command) == (0, 0, MavCmd.NAV_WAYPOINT)
-    assert round(home.x * 1e7) == 473977420 and round(home.y * 1e7) == 85455940 and home.z == 488.0
-    flown = plan.mission[1:] if autopilot == "ardupilot" else plan.mission
-    assert len(wps) == len(flown) + 1
+    if autopilot == "ardupilot":
+        home = wps[0]
+        assert (home.seq, home.frame, home.command) == (0, 0, MavCmd.NAV_WAYPOINT)
+        assert round(home.x * 1e7) == 473977420 and round(home.y * 1e7) == 85455940 and home.z == 488.0
+        wps, flown = wps[1:], plan.mission[1:]
+    else:
+        assert wps[0].command == MavCmd.NAV_TAKEOFF  # no home line: MAVProxy uploads the takeoff as seq 0
+        flown = plan.mission
     file_frames = {MavFrame.GLOBAL_RELATIVE_ALT_INT: 3, MavFrame.GLOBAL_RELATIVE_ALT: 3, MavFrame.MISSION: 2}
-    for msg, item in zip(wps[1:], flown):
-        assert msg.seq == item.seq + (0 if autopilot == "ardupilot" else 1)
+    for msg, item in zip(wps, flown, strict=True):
+        assert msg.seq == item.seq
         assert (msg.command, msg.frame, msg.current, msg.autocontinue) == (
             item.command, file_frames[item.frame], item.current, item.autocontinue)
         assert msg.mission_type == MissionType.MISSION

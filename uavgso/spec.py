@@ -2,7 +2,8 @@
 
 A mission file describes the world in a local ENU frame (metres, z = height above ``home``), the query
 (start, goal), the cost weights, the planner and its parameters, the vehicle limits and how the plan
-compiles to a MAVLink mission. Unknown keys are errors, so typos never pass silently.
+compiles to a MAVLink mission. Unknown keys are errors, so typos never pass silently, and so are
+infinite or NaN numbers (``.inf``, ``.nan``): no key means anything by them.
 """
 
 from __future__ import annotations
@@ -15,13 +16,14 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import MissionFileError
+from .files import read_text_file
 
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Home(_Model):
@@ -122,7 +124,7 @@ class CostSpec(_Model):
 class PlannerSpec(BaseModel):
     """Planner choice and budget; any further key is a parameter of that planner, checked by it."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
     algorithm: str = "mgso"
     population: int = Field(default=25, ge=1)
@@ -222,16 +224,15 @@ def parse_mission(data: Any, source: str = "<mission>") -> MissionSpec:
 def load_mission(path: str | Path) -> MissionSpec:
     """Read and validate a mission YAML file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise MissionFileError(f"{path}: cannot read mission file ({exc.strerror or exc})") from None
+    text = read_text_file(path, "mission file")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise MissionFileError(f"{path}: not valid YAML{where}") from None
+    except RecursionError:
+        raise MissionFileError(f"{path}: not a mission file (YAML nested too deeply to read)") from None
     return parse_mission(data, str(path))
 
 

@@ -14,6 +14,7 @@ from ..mission.items import MissionPlan
 from ..mission.planfile import write_plan
 from ..mission.profiles import PROFILES, profile_for
 from ..mission.source import load_mission_plan
+from ..mission.validate import NOTHING_TO_WRITE, require_mission_items
 from ..mission.wpl import write_wpl
 from .plan import add_planner_options, planner_overrides
 
@@ -55,7 +56,12 @@ def summary(plan: MissionPlan, path: Path) -> str:
     if plan.autopilot == "ardupilot":
         text += " (+ home item at seq 0)"
     if path.suffix.lower() == ".waypoints":
-        text += f", home on line 0, fence not written ({len(plan.fence)} vertices need a .plan file)"
+        if plan.autopilot == "ardupilot":
+            text += ", home on line 0"
+        else:
+            text += ", no home line" + (" (planned home in a comment)" if plan.home is not None else "")
+        if plan.fence:
+            text += f", fence not written ({len(plan.fence)} vertices need a .plan file)"
     else:
         text += f", {len(plan.fence)} fence vertices"
     ceiling = plan.metadata.get("fence_alt_max_m")
@@ -71,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.output}: output must end in .plan or .waypoints")
     plan = load_mission_plan(args.mission, autopilot=args.autopilot, planner=args.planner, seed=args.seed,
                              **planner_overrides(args))
+    if not (writer is write_plan and plan.fence):
+        require_mission_items(plan, str(args.mission), NOTHING_TO_WRITE)
     writer(plan, args.output)
     print(f"uavgso: wrote {summary(plan, args.output)}", file=sys.stderr)
     return 0

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, TextIO
 
 from ..errors import UsageError
 from ..mission.items import GeoPoint, MissionPlan, MissionType
+from ..mission.validate import UPLOAD_CLEARS, require_mission_items
 from .status_line import StatusLine
 
 if TYPE_CHECKING:  # the link modules import pymavlink: only on use
@@ -70,9 +71,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
     up = subparsers.add_parser("upload", help="upload a mission (and fence) to a vehicle and verify it",
                                description="Upload the mission, fence and rally points of MISSION (a mission "
-                                           "file or a QGC .plan) to the vehicle, then read them back and "
-                                           "compare (unless --no-verify).", epilog=EXAMPLES, formatter_class=fmt)
-    up.add_argument("mission", metavar="MISSION|FILE.plan", help="mission file or QGroundControl .plan")
+                                           "file, a QGC .plan or a .waypoints file) to the vehicle, then read "
+                                           "them back and compare (unless --no-verify). The file is read and "
+                                           "checked before connecting.", epilog=EXAMPLES, formatter_class=fmt)
+    up.add_argument("mission", metavar="MISSION|FILE.plan|FILE.waypoints",
+                    help="mission YAML (planned now), QGroundControl .plan or WPL 110 .waypoints file")
     _add_link_options(up)
     up.add_argument("--no-verify", action="store_true", help="do not read the upload back to compare it")
     up.set_defaults(func=run_upload)
@@ -114,22 +117,19 @@ def _connection(args: argparse.Namespace) -> Connection:
                       autopilot=args.autopilot, signing_key=key)
 
 
-def _load_plan(path: str, autopilot: str) -> MissionPlan:
-    from ..mission.source import load_mission_plan
-
-    return load_mission_plan(path, autopilot=autopilot)
-
-
 def run_upload(args: argparse.Namespace) -> int:
     from ..link.transfer import upload_plan
+    from ..mission.source import open_mission
 
     policy = _policy(args)
     conn = _connection(args)
-    plan = _load_plan(args.mission, args.autopilot) if args.autopilot else None  # fail fast on a bad file
+    # Read, check (and plan) the mission before connecting: a bad file is exit 2 at once. Without --autopilot
+    # it is checked as for PX4, whose checks are the looser (ArduPilot's own follow once it has answered).
+    source = open_mission(args.mission, autopilot=args.autopilot or "px4")
+    require_mission_items(source.default, args.mission, UPLOAD_CLEARS)
     uploading, verifying = _Progress("uploading", sys.stderr), _Progress("verifying", sys.stderr)
     with conn:
-        if plan is None:
-            plan = _load_plan(args.mission, conn.autopilot)
+        plan = source.plan_for(conn.autopilot)
         try:
             report = upload_plan(conn, plan, verify=not args.no_verify, policy=policy, on_progress=uploading,
                                  on_verify_progress=verifying)

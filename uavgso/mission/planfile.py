@@ -13,7 +13,9 @@ they are), ``null`` back to NaN (0 for lat/lon), renumbers seq from 0, puts curr
 flown item, rebuilds fence and rally items (fence frame GLOBAL_INT, rally frame
 GLOBAL_RELATIVE_ALT_INT) and then puts every item in the autopilot's native form, as the compiler does
 (``AutopilotProfile.native``: ArduPilot's plain frames, centimetre altitudes, yaw 0 for NaN). Anything
-malformed is a one-line MissionFileError.
+malformed, and any value MAVLink or the earth does not allow (:mod:`uavgso.mission.validate`), is a
+one-line MissionFileError naming its JSON path: a file without ``mission.items``, nested too deeply for
+the JSON parser, or with a latitude of 300 is refused, never read as something else.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import MissionFileError, UsageError
+from ..files import read_text_file, write_text_file
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
-from .profiles import profile_for, profile_for_autopilot_id, renumber
+from .profiles import AutopilotProfile, profile_for, profile_for_autopilot_id, renumber
+from .validate import INT32_MAX, INT32_MIN, home_problem, item_problem, lat_lon_problem, validate_plan
 
 # Frame ids as QGC writes them in a file <-> the MISSION_ITEM_INT frames the compiler uses.
 _TO_FILE_FRAME = {MavFrame.GLOBAL_RELATIVE_ALT_INT: MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_INT: MavFrame.GLOBAL,
@@ -147,7 +151,7 @@ def _json_safe_metadata(metadata: dict[str, object]) -> dict[str, object]:
     for key, value in metadata.items():
         try:
             json.dumps(value, allow_nan=False)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, RecursionError):
             continue
         safe[str(key)] = value
     return safe
@@ -167,7 +171,8 @@ def plan_to_json(plan: MissionPlan) -> str:
     """The plan as QGC ``.plan`` JSON text (strict JSON: NaN is written as null)."""
     profile = profile_for(plan.autopilot)
     if plan.home is None:
-        raise UsageError("a .plan file needs the planned home position, and this plan has none")
+        raise UsageError("a .plan file needs the planned home position, and this plan has none (a PX4 "
+                         ".waypoints file as MAVProxy saves it has no home line)")
     speed = _hover_speed(plan)
     items = profile.without_home_item(plan.mission)
     doc: dict[str, Any] = {
@@ -191,16 +196,6 @@ def plan_to_json(plan: MissionPlan) -> str:
     if metadata:
         doc["uavgso"] = metadata
     return json.dumps(doc, indent=4, allow_nan=False) + "\n"
-
-
-def write_text_file(path: str | Path, text: str, what: str) -> Path:
-    """Write a mission file; an OS error becomes a one-line MissionFileError naming ``what`` it was."""
-    path = Path(path)
-    try:
-        path.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise MissionFileError(f"{path}: cannot write {what} ({exc.strerror or exc})") from None
-    return path
 
 
 def write_plan(plan: MissionPlan, path: str | Path) -> Path:
@@ -240,8 +235,11 @@ def _number(value: Any, where: str, *, null: float | None = None) -> float:
     if value is None and null is not None:
         return null
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _Bad(f"{where}: expected a number, got {json.dumps(value)}")
-    return float(value)
+        raise _Bad(f"{where}: expected a number, got {json.dumps(value)[:40]}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise _Bad(f"{where}: {str(value)[:20]}... is too large for a number") from None
 
 
 def _int(value: Any, where: str) -> int:
@@ -263,7 +261,22 @@ def _latlon(value: Any, where: str, n: int = 2) -> list[float]:
     return [_number(v, f"{where}[{i}]") for i, v in enumerate(values)]
 
 
-def _read_item(raw: Any, where: str) -> MissionItem:
+def _degE7(lat: float, lon: float, where: str) -> tuple[int, int]:
+    """Latitude/longitude in degrees as degE7 integers, refused when they are not a place on the earth."""
+    problem = lat_lon_problem(lat, lon)
+    if problem:
+        raise _Bad(f"{where}: {problem}")
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def _checked(item: MissionItem, where: str, profile: AutopilotProfile) -> MissionItem:
+    problem = item_problem(item, MissionType(item.mission_type), profile)
+    if problem:
+        raise _Bad(f"{where}: {problem}")
+    return item
+
+
+def _read_item(raw: Any, where: str, profile: AutopilotProfile) -> MissionItem:
     raw = _dict(raw, where)
     kind = _get(raw, "type", where)
     if kind == "ComplexItem":
@@ -283,18 +296,24 @@ def _read_item(raw: Any, where: str) -> MissionItem:
     if len(params) != 7:
         raise _Bad(f"{where}.params: expected 7 values, got {len(params)}")
     p = [_number(v, f"{where}.params[{i}]", null=math.nan) for i, v in enumerate(params)]
+    lat, lon = (0.0 if math.isnan(v) else v for v in p[4:6])
     if has_position(frame):
-        x, y = (0 if math.isnan(v) else round(v * 1e7) for v in p[4:6])
+        x, y = _degE7(lat, lon, f"{where}.params[4:6]")
+    elif all(INT32_MIN <= v <= INT32_MAX for v in (lat, lon)):
+        x, y = round(lat), round(lon)
     else:
-        x, y = (0 if math.isnan(v) else round(v) for v in p[4:6])
-    return MissionItem(seq=0, frame=frame, command=known_command(command), param1=p[0], param2=p[1], param3=p[2], param4=p[3],
-                       x=x, y=y, z=p[6], autocontinue=int(auto))
+        raise _Bad(f"{where}.params[4:6]: {lat!r}, {lon!r} do not fit int32 (frame {frame} has no latitude/longitude)")
+    item = MissionItem(seq=0, frame=frame, command=known_command(command), param1=p[0], param2=p[1], param3=p[2],
+                       param4=p[3], x=x, y=y, z=p[6], autocontinue=int(auto))
+    return _checked(item, where, profile)
 
 
-def _fence_item(command: int, lat: float, lon: float, param1: float) -> MissionItem:
-    return MissionItem(seq=0, frame=MavFrame.GLOBAL_INT, command=command, param1=param1, param2=0.0, param3=0.0,
-                       param4=0.0, x=round(lat * 1e7), y=round(lon * 1e7), z=0.0, autocontinue=0,
-                       mission_type=MissionType.FENCE)
+def _fence_item(command: int, lat: float, lon: float, param1: float, where: str,
+                profile: AutopilotProfile) -> MissionItem:
+    x, y = _degE7(lat, lon, where)
+    item = MissionItem(seq=0, frame=MavFrame.GLOBAL_INT, command=command, param1=param1, param2=0.0, param3=0.0,
+                       param4=0.0, x=x, y=y, z=0.0, autocontinue=0, mission_type=MissionType.FENCE)
+    return _checked(item, where, profile)
 
 
 def _inclusion(shape: dict, where: str) -> bool:
@@ -304,7 +323,7 @@ def _inclusion(shape: dict, where: str) -> bool:
     return inclusion
 
 
-def _read_fence(raw: Any) -> Iterator[MissionItem]:
+def _read_fence(raw: Any, profile: AutopilotProfile) -> Iterator[MissionItem]:
     fence = _dict(raw, "geoFence")
     _version(fence, 2, "geoFence")
     for i, poly in enumerate(_list(fence.get("polygons", []), "geoFence.polygons")):
@@ -318,7 +337,7 @@ def _read_fence(raw: Any) -> Iterator[MissionItem]:
                    else MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
         for j, vertex in enumerate(vertices):
             lat, lon = _latlon(vertex, f"{where}.polygon[{j}]")
-            yield _fence_item(command, lat, lon, float(len(vertices)))
+            yield _fence_item(command, lat, lon, float(len(vertices)), f"{where}.polygon[{j}]", profile)
     for i, circ in enumerate(_list(fence.get("circles", []), "geoFence.circles")):
         where = f"geoFence.circles[{i}]"
         circ = _dict(circ, where)
@@ -326,20 +345,20 @@ def _read_fence(raw: Any) -> Iterator[MissionItem]:
         body = _dict(_get(circ, "circle", where), f"{where}.circle")
         lat, lon = _latlon(_get(body, "center", f"{where}.circle"), f"{where}.circle.center")
         radius = _number(_get(body, "radius", f"{where}.circle"), f"{where}.circle.radius")
-        if not radius > 0:
-            raise _Bad(f"{where}.circle.radius: must be > 0, got {radius}")
         command = MavCmd.NAV_FENCE_CIRCLE_INCLUSION if inclusion else MavCmd.NAV_FENCE_CIRCLE_EXCLUSION
-        yield _fence_item(command, lat, lon, radius)
+        yield _fence_item(command, lat, lon, radius, f"{where}.circle", profile)
 
 
-def _read_rally(raw: Any) -> Iterator[MissionItem]:
+def _read_rally(raw: Any, profile: AutopilotProfile) -> Iterator[MissionItem]:
     rally = _dict(raw, "rallyPoints")
     _version(rally, 2, "rallyPoints")
     for i, point in enumerate(_list(rally.get("points", []), "rallyPoints.points")):
-        lat, lon, alt = _latlon(point, f"rallyPoints.points[{i}]", 3)
-        yield MissionItem(seq=0, frame=MavFrame.GLOBAL_RELATIVE_ALT_INT, command=MavCmd.NAV_RALLY_POINT,
-                          param4=0.0, x=round(lat * 1e7), y=round(lon * 1e7), z=alt, autocontinue=0,
-                          mission_type=MissionType.RALLY)
+        where = f"rallyPoints.points[{i}]"
+        lat, lon, alt = _latlon(point, where, 3)
+        x, y = _degE7(lat, lon, where)
+        item = MissionItem(seq=0, frame=MavFrame.GLOBAL_RELATIVE_ALT_INT, command=MavCmd.NAV_RALLY_POINT,
+                           param4=0.0, x=x, y=y, z=alt, autocontinue=0, mission_type=MissionType.RALLY)
+        yield _checked(item, where, profile)
 
 
 def _with_first_current(items: Sequence[MissionItem]) -> tuple[MissionItem, ...]:
@@ -371,11 +390,14 @@ def _parse(doc: Any, autopilot: str | None) -> MissionPlan:
     profile = profile_for(name)
     lat, lon, alt = _latlon(_get(mission, "plannedHomePosition", "mission"), "mission.plannedHomePosition", 3)
     home = GeoPoint(lat, lon, alt)
-    raw_items = _list(mission.get("items", []), "mission.items")
-    items = [_read_item(raw, f"mission.items[{i}]") for i, raw in enumerate(raw_items)]
+    problem = home_problem(home)
+    if problem:
+        raise _Bad(f"mission.plannedHomePosition: {problem}")
+    raw_items = _list(_get(mission, "items", "mission"), "mission.items")
+    items = [_read_item(raw, f"mission.items[{i}]", profile) for i, raw in enumerate(raw_items)]
     mission_items = profile.with_home_item(_with_first_current(items), home)
-    fence = _with_first_current(list(_read_fence(_get(doc, "geoFence", "(top level)"))))
-    rally = _with_first_current(list(_read_rally(_get(doc, "rallyPoints", "(top level)"))))
+    fence = _with_first_current(list(_read_fence(_get(doc, "geoFence", "(top level)"), profile)))
+    rally = _with_first_current(list(_read_rally(_get(doc, "rallyPoints", "(top level)"), profile)))
     mission_items, fence, rally = (tuple(profile.native(item) for item in items)
                                    for items in (mission_items, fence, rally))
     meta = doc.get("uavgso", {})
@@ -384,22 +406,20 @@ def _parse(doc: Any, autopilot: str | None) -> MissionPlan:
 
 
 def plan_from_json(text: str, *, autopilot: str | None = None, source: str = "<plan>") -> MissionPlan:
-    """Parse ``.plan`` JSON text; ``autopilot`` overrides the file's firmwareType (0 = generic reads as PX4)."""
+    """Parse ``.plan`` JSON text; ``autopilot`` overrides the file's firmwareType (0 = generic reads as PX4).
+    The plan is validated (:func:`uavgso.mission.validate.validate_plan`)."""
     try:
         doc = json.loads(text, parse_constant=_reject_constant)
-        return _parse(doc, autopilot)
+        plan = _parse(doc, autopilot)
     except json.JSONDecodeError as exc:
         raise MissionFileError(f"{source}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    except RecursionError:
+        raise MissionFileError(f"{source}: not a plan file (JSON nested too deeply to read)") from None
     except _Bad as exc:
         raise MissionFileError(f"{source}: {exc}") from None
+    return validate_plan(plan, source)
 
 
 def read_plan(path: str | Path, *, autopilot: str | None = None) -> MissionPlan:
     """Read a QGC ``.plan`` file (SimpleItems only) into a MissionPlan."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = getattr(exc, "strerror", None) or exc
-        raise MissionFileError(f"{path}: cannot read plan file ({reason})") from None
-    return plan_from_json(text, autopilot=autopilot, source=str(path))
+    return plan_from_json(read_text_file(path, "plan file"), autopilot=autopilot, source=str(path))

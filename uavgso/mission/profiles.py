@@ -62,6 +62,8 @@ class AutopilotProfile:
     ``acceptance_radius_param`` names the parameter that sets the waypoint acceptance radius when the
     autopilot does not keep NAV_WAYPOINT's param2 (None: it does). ``clears_all_types``: MISSION_CLEAR_ALL
     with MAV_MISSION_TYPE_ALL clears all lists (PX4); ArduPilot answers it with MAV_MISSION_UNSUPPORTED.
+    ``nan_params``: the (command, param index 1..4) pairs the autopilot accepts as NaN in mission items
+    (None: wherever MAVLink allows NaN); ``max_alt_m``: the largest altitude it stores (None: float32 is the limit).
     """
 
     name: str
@@ -74,6 +76,8 @@ class AutopilotProfile:
     native: ItemForm
     acceptance_radius_param: str | None = None
     clears_all_types: bool = True
+    nan_params: frozenset[tuple[int, int]] | None = None
+    max_alt_m: float | None = None
 
     def home_item(self, home: GeoPoint) -> MissionItem:
         """The seq-0 placeholder ArduPilot expects: NAV_WAYPOINT at home, frame GLOBAL, z = AMSL."""
@@ -126,6 +130,8 @@ _ARDUPILOT_PARAMS: dict[int, str] = {
 _ARDUPILOT_LOCATED = frozenset(_ARDUPILOT_PARAMS) - {MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.DO_CHANGE_SPEED}
 # ArduPilot accepts NaN only in param4 of these (NaN elsewhere is refused with INVALID_PARAMn).
 _ARDUPILOT_NAN_YAW = frozenset({MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND, MavCmd.NAV_LOITER_UNLIM})
+#: ArduPilot keeps an altitude as int32 centimetres (``Location::alt``).
+ARDUPILOT_MAX_ALT_M = (2**31 - 1) / 100
 
 
 def _f32(value: float) -> float:
@@ -177,8 +183,9 @@ def ardupilot_alt_from_cm(cm: int) -> float:
 
 def ardupilot_wire_alt(z: float) -> float:
     """The float32 value nearest to ``z`` rounded to the centimetre that ArduPilot stores as exactly that
-    centimetre (float32(0.53) would be stored as 52 cm; the next float32 up is stored as 53)."""
-    if not math.isfinite(z):
+    centimetre (float32(0.53) would be stored as 52 cm; the next float32 up is stored as 53). An altitude
+    ArduPilot cannot store is returned as it is (validation refuses it)."""
+    if not math.isfinite(z) or abs(z) > ARDUPILOT_MAX_ALT_M:
         return z
     cm = round(z * 100)
     wire = np.float32(cm / 100)
@@ -224,7 +231,9 @@ PX4 = AutopilotProfile(name="px4", mav_autopilot=12, home_item_at_seq0=False,
 ARDUPILOT = AutopilotProfile(name="ardupilot", mav_autopilot=3, home_item_at_seq0=True,
                              max_mission_items=700, max_fence_items=70, fence_alt_max_param="FENCE_ALT_MAX",
                              stored=_ardupilot_stored, native=_ardupilot_native,
-                             acceptance_radius_param="WPNAV_RADIUS", clears_all_types=False)
+                             acceptance_radius_param="WPNAV_RADIUS", clears_all_types=False,
+                             nan_params=frozenset((command, 4) for command in _ARDUPILOT_NAN_YAW),
+                             max_alt_m=ARDUPILOT_MAX_ALT_M)
 
 PROFILES: dict[str, AutopilotProfile] = {p.name: p for p in (PX4, ARDUPILOT)}
 
