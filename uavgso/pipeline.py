@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import PlanningError
-from .planners.base import PlanResult, make_planner, planner_class
-from .grid import BASE_BYTES_PER_POINT
+from .errors import MissionFileError, PlanningError
+from .planners.base import PlanResult, Planner, make_planner, planner_class
+from .grid import BASE_BYTES_PER_POINT, estimate_bytes
 from .problem import PlanningProblem, build_problem
 from .spec import MissionSpec
 from .trajectory import Trajectory, plan_trajectory
@@ -47,12 +47,31 @@ def problem_for(spec: MissionSpec, planner: str | None = None) -> PlanningProble
     return build_problem(spec, bytes_per_point=BASE_BYTES_PER_POINT + getattr(cls, "bytes_per_point", 0.0))
 
 
+def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) -> None:
+    """The memory guard for the planner's working set: the grid plus what the planner holds (a swarm's paths,
+    pairwise distances and history grow with population and iterations) must fit ``grid.max_memory_mb``,
+    else MissionFileError (exit 2) before the planner allocates anything."""
+    working_set = getattr(planner, "working_set_bytes", None)
+    if working_set is None:  # the exact searches: their per-point working set is in the grid's estimate
+        return
+    grid_mb = estimate_bytes(spec, BASE_BYTES_PER_POINT + getattr(planner, "bytes_per_point", 0.0)) / 2**20
+    need_mb = working_set(problem) / 2**20
+    if grid_mb + need_mb > spec.grid.max_memory_mb:
+        p = planner.params  # type: ignore[attr-defined]
+        raise MissionFileError(
+            f"planner.population {p.population}, planner.iterations {p.iterations}: {planner.name} would need "
+            f"~{need_mb:.3g} MB beside the grid's {grid_mb:.3g} MB, more than grid.max_memory_mb "
+            f"({spec.grid.max_memory_mb:g} MB); use a smaller population (or fewer iterations) or raise the limit")
+
+
 def solve(spec: MissionSpec, planner: str | None = None, seed: int | None = None,
           problem: PlanningProblem | None = None, **overrides: Any) -> PlanResult:
-    """Plan the grid path only (what the benchmark measures)."""
+    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first."""
     seed = spec.planner.seed if seed is None else seed
     problem = problem or problem_for(spec, planner)
-    result = planner_for(spec, planner, **overrides).solve(problem, np.random.default_rng(seed))
+    algorithm = planner_for(spec, planner, **overrides)
+    check_memory(spec, problem, algorithm)
+    result = algorithm.solve(problem, np.random.default_rng(seed))
     return dataclasses.replace(result, seed=seed)
 
 

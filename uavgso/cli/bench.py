@@ -12,6 +12,7 @@ from ..bench import (DEFAULT_PLANNERS, Progress, default_jobs, load_missions, ma
                      run_bench)
 from ..errors import UsageError
 from ..scenarios import SCENARIOS
+from . import argtypes
 
 
 def _names(text: str) -> list[str]:
@@ -28,12 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("missions", nargs="+", metavar="MISSION", help="mission YAML files")
     p.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
                    help=f"comma-separated planners (default: {','.join(DEFAULT_PLANNERS)})")
-    p.add_argument("--population", type=int, help="swarm size (default: each mission's)")
-    p.add_argument("--iterations", type=int, help="iterations (default: each mission's)")
-    p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 per stochastic planner (default 10)")
+    p.add_argument("--population", type=argtypes.count, help="swarm size (default: each mission's)")
+    p.add_argument("--iterations", type=argtypes.non_negative_int, help="iterations (default: each mission's)")
+    p.add_argument("--seeds", type=argtypes.count, default=10, help="seeds 0..N-1 per stochastic planner (default 10)")
     p.add_argument("--variant", default="default",
                    help="metaheuristic variant: default, paper, or both (also 'default,paper'); default: default")
-    p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: the usable cores)")
+    p.add_argument("--jobs", type=argtypes.count, default=None, help="local worker processes (default: the usable cores)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler instead")
     p.add_argument("--json", metavar="FILE", help="write the runs as a JSON list ('-' for stdout)")
     p.add_argument("--markdown", metavar="FILE", help="write the tables as Markdown ('-' for stdout)")
@@ -47,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "free and connected.",
                        epilog="example: uavgso scenario forest --seed 3 -o forest3.yaml")
     s.add_argument("name", choices=list(SCENARIOS), help="scenario")
-    s.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    s.add_argument("--seed", type=argtypes.seed, default=0, help="seed (default 0)")
     s.add_argument("-o", "--output", metavar="FILE", help="mission file to write (default: stdout)")
     s.set_defaults(func=run_scenario_command)
 

@@ -21,6 +21,7 @@ from typing import Any
 
 from ..errors import UavgsoError, UsageError
 from ..link.sim_config import AUTO_PROFILE, PROFILES, resolve_profile
+from . import argtypes
 from .fly import FlightProgress
 
 EXAMPLES = """examples:
@@ -46,16 +47,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="vehicle flavour (default px4)")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                    help="offboard backend (default pymavlink)")
-    p.add_argument("--speedup", type=float, default=5.0, metavar="K",
+    p.add_argument("--speedup", type=argtypes.positive, default=5.0, metavar="K",
                    help="the simulation runs K times faster than real time (default 5)")
-    p.add_argument("--rate-hz", type=float, default=20.0, metavar="HZ", help="setpoints per vehicle second (default 20)")
-    p.add_argument("--seed", type=int, help="planner seed (default: the mission's)")
+    p.add_argument("--rate-hz", type=argtypes.positive, default=20.0, metavar="HZ", help="setpoints per vehicle second (default 20)")
+    p.add_argument("--seed", type=argtypes.seed, help="planner seed (default: the mission's)")
     p.add_argument("--sim-profile", choices=(AUTO_PROFILE, *PROFILES), default=DEMO_PROFILE, metavar="NAME",
                    help=f"how the simulated vehicle flies: auto (px4-sih or ardupilot-sitl after --autopilot: lag, "
                         f"estimator drift and limits as measured on that SITL autopilot), px4-sih, ardupilot-sitl, or "
                         f"ideal (tracks setpoints within centimetres); default {DEMO_PROFILE} (the PX4-like vehicle "
                         f"leaves Map 1's 0.6 m corridor: see docs/simulated-vehicle.md)")
-    p.add_argument("--sim-seed", type=int, default=0, metavar="N",
+    p.add_argument("--sim-seed", type=argtypes.seed, default=0, metavar="N",
                    help="seed of the simulated vehicle's estimator drift (default 0)")
     p.set_defaults(func=run_demo)
 
@@ -102,22 +103,15 @@ def run_demo(args: argparse.Namespace) -> int:
     from ..offboard.mission_flight import describe, fly_mission
     from ..offboard.pymavlink_backend import PymavlinkBackend
     from ..pipeline import run_pipeline
-    from ..spec import parse_mission
+    from ..spec import load_mission
 
-    import yaml
-
-    if not args.speedup > 0:
-        raise UsageError(f"--speedup must be positive, got {args.speedup:g}")
     out_dir = Path(args.output_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"{out_dir}: cannot create the output directory ({exc.strerror or exc})") from None
     source = _mission_path(args)
-    try:
-        spec = parse_mission(yaml.safe_load(source.read_text(encoding="utf-8")), str(source))
-    except OSError as exc:
-        raise UsageError(f"{source}: cannot read ({exc.strerror or exc})") from None
+    spec = load_mission(source)
     stages = _Stages()
     started = time.monotonic()
     home = GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m)

@@ -9,6 +9,7 @@ import threading
 
 from ..errors import UsageError
 from ..link.sim_config import AUTO_PROFILE, PROFILES
+from . import argtypes
 
 log = logging.getLogger(__name__)
 
@@ -30,21 +31,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--connection", required=True, metavar="CONN",
                    help="where to listen (udpin:, tcpin:) or send (udpout:, tcp:), as for upload")
-    p.add_argument("--baud", type=int, metavar="N", help="serial baud rate (for a device path)")
+    p.add_argument("--baud", type=argtypes.count, metavar="N", help="serial baud rate (for a device path)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4", help="flavour (default px4)")
     p.add_argument("--drop", type=float, default=0.0, metavar="F", help="fraction of packets lost each way (0..1)")
     p.add_argument("--duplicate", type=float, default=0.0, metavar="F", help="fraction of sent packets doubled")
-    p.add_argument("--delay-s", type=float, default=0.0, metavar="S", help="latency added to every sent packet")
+    p.add_argument("--delay-s", type=argtypes.non_negative, default=0.0, metavar="S", help="latency added to every sent packet")
     p.add_argument("--reject", metavar="RESULT",
                    help="refuse uploads and clears with this MAV_MISSION_RESULT (e.g. DENIED, NO_SPACE, 14)")
-    p.add_argument("--max-items", type=int, metavar="N", help="refuse lists longer than N with NO_SPACE")
+    p.add_argument("--max-items", type=argtypes.non_negative_int, metavar="N", help="refuse lists longer than N with NO_SPACE")
     p.add_argument("--signing-key", metavar="FILE", help="require MAVLink 2 signing with this key file")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=argtypes.seed, default=0,
                    help="seed of the fault-injection RNG and, with --sim, of the vehicle's estimator drift (default 0)")
-    p.add_argument("--duration-s", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration-s", type=argtypes.non_negative, metavar="S", help="stop after S seconds")
     p.add_argument("--sim", action="store_true",
                    help="simulate a multicopter: modes, arming, takeoff, offboard setpoints, AUTO missions")
-    p.add_argument("--speedup", type=float, default=1.0, metavar="K",
+    p.add_argument("--speedup", type=argtypes.positive, default=1.0, metavar="K",
                    help="with --sim: the vehicle's clock runs K times faster than wall time (default 1); "
                         "fly it with 'uavgso fly --speedup K'")
     p.add_argument("--at-start", metavar="MISSION",
@@ -108,8 +109,6 @@ def _attach_sim(fake: object, args: argparse.Namespace) -> None:
     from ..link.sim_config import resolve_profile
     from ..link.sim_vehicle import SimConfig, SimVehicle, spawn_below_start
 
-    if not args.speedup > 0:
-        raise UsageError(f"--speedup must be positive, got {args.speedup:g}")
     spawn = None
     if args.at_start:
         from ..spec import load_mission

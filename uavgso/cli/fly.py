@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from ..errors import Terminated, UsageError, interrupted_exit_code
+from . import argtypes
 from .link_cmds import CONNECTION_HELP
 from .plan import add_planner_options, planner_overrides
 from .status_line import StatusLine
@@ -90,15 +91,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                                        "instead of planning again")
     add_planner_options(p)
     p.add_argument("--connection", required=True, metavar="CONN", help=CONNECTION_HELP)
-    p.add_argument("--baud", type=int, metavar="N", help="serial baud rate (for a device path)")
+    p.add_argument("--baud", type=argtypes.count, metavar="N", help="serial baud rate (for a device path)")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                    help="how to talk to the vehicle (default pymavlink)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="the autopilot's kind (default: detected)")
-    p.add_argument("--rate-hz", type=float, default=20.0, metavar="HZ",
+    p.add_argument("--rate-hz", type=argtypes.positive, default=20.0, metavar="HZ",
                    help="setpoints per second of vehicle time (default 20; PX4 needs > 2)")
     p.add_argument("--arm", action="store_true", help="arm and take off to the start's height first (offboard; "
                                                       "--mode auto always arms and takes off with the mission)")
-    p.add_argument("--takeoff-m", type=float, metavar="M",
+    p.add_argument("--takeoff-m", type=argtypes.positive, metavar="M",
                    help="with --arm: take off to this height above home (default: the start's height, at least "
                         "1 m); the lead-in then flies to the start")
     p.add_argument("--trajectory", choices=("blend", "rest"), default="rest", metavar="blend|rest",
@@ -107,13 +108,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "the vehicle overshot blended corners by half a metre)")
     p.add_argument("--accel", action=argparse.BooleanOptionalAction, default=True,
                    help="send acceleration feed-forward too (default; --no-accel: position and velocity only)")
-    p.add_argument("--corridor-m", type=float, metavar="M",
+    p.add_argument("--corridor-m", type=argtypes.non_negative, metavar="M",
                    help="hold and fail (exit 7) when the vehicle strays farther than this from the planned path "
                         "(default: the mission's flight.corridor_m, else its safety_margin_m)")
-    p.add_argument("--correction-gain", type=float, default=0.6, metavar="G",
+    p.add_argument("--correction-gain", type=argtypes.non_negative, default=0.6, metavar="G",
                    help="integral gain (1/s) of the correction that removes the vehicle's slow offset from the "
                         "trajectory (default 0.6; 0 turns it off)")
-    p.add_argument("--correction-p", type=float, default=0.0, metavar="K",
+    p.add_argument("--correction-p", type=argtypes.non_negative, default=0.0, metavar="K",
                    help="proportional gain of that correction on the vehicle's current error across the path "
                         "(default 0: off; it adds to the autopilot's own position gain)")
     p.add_argument("--yaw", default="path", metavar="path|DEG",
@@ -126,14 +127,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "origin, or fail), here (the vehicle stands, or flies, above the plan's start; when armed "
                         "its ground is its HOME_POSITION's local height), identity (its local origin is the "
                         "plan's home)")
-    p.add_argument("--speedup", type=float, default=1.0, metavar="K",
+    p.add_argument("--speedup", type=argtypes.positive, default=1.0, metavar="K",
                    help="the vehicle's clock runs K times faster than wall time (a simulation's --speedup; "
                         "default 1, as for real vehicles and SITL)")
-    p.add_argument("--timeout-s", type=float, default=10.0, metavar="S",
+    p.add_argument("--timeout-s", type=argtypes.positive, default=10.0, metavar="S",
                    help="how long to wait for the vehicle's heartbeat (default 10)")
-    p.add_argument("--link-timeout-s", type=float, default=1.5, metavar="S",
+    p.add_argument("--link-timeout-s", type=argtypes.positive, default=1.5, metavar="S",
                    help="abort (hold) after this long without heartbeat or position (default 1.5)")
-    p.add_argument("--max-lead-in-m", type=float, default=10.0, metavar="M",
+    p.add_argument("--max-lead-in-m", type=argtypes.non_negative, default=10.0, metavar="M",
                    help="longest lead-in from the vehicle to the plan's start (default 10)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (pymavlink backend)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")

@@ -12,9 +12,9 @@ import logging
 import sys
 from typing import TYPE_CHECKING, TextIO
 
-from ..errors import UsageError
 from ..mission.items import GeoPoint, MissionPlan, MissionType
 from ..mission.validate import UPLOAD_CLEARS, require_mission_items
+from . import argtypes
 from .status_line import StatusLine
 
 if TYPE_CHECKING:  # the link modules import pymavlink: only on use
@@ -53,16 +53,16 @@ class _Progress:
 
 def _add_link_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connection", required=True, metavar="CONN", help=CONNECTION_HELP)
-    parser.add_argument("--baud", type=int, metavar="N", help="serial baud rate (required for a device path)")
+    parser.add_argument("--baud", type=argtypes.count, metavar="N", help="serial baud rate (required for a device path)")
     parser.add_argument("--autopilot", choices=("px4", "ardupilot"),
                         help="the autopilot's kind; default: from its HEARTBEAT (needed for generic autopilots)")
     parser.add_argument("--signing-key", metavar="FILE",
                         help="MAVLink 2 signing key file: 32 raw bytes, or a passphrase (hashed with SHA-256)")
-    parser.add_argument("--timeout-s", type=float, default=10.0, metavar="S",
+    parser.add_argument("--timeout-s", type=argtypes.positive, default=10.0, metavar="S",
                         help="how long to wait for the vehicle's heartbeat (default 10)")
-    parser.add_argument("--source-system", type=int, default=255, metavar="ID",
+    parser.add_argument("--source-system", type=argtypes.system_id, default=255, metavar="ID",
                         help="our MAVLink system id (default 255, as a GCS)")
-    parser.add_argument("--retries", type=int, default=5, metavar="N",
+    parser.add_argument("--retries", type=argtypes.non_negative_int, default=5, metavar="N",
                         help="resend rounds before a silent vehicle fails a transfer (default 5)")
 
 
@@ -98,8 +98,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _policy(args: argparse.Namespace) -> RetryPolicy:
     from ..link.transfer import RetryPolicy
 
-    if args.retries < 0:
-        raise UsageError(f"--retries must not be negative, got {args.retries}")
     return RetryPolicy(max_retries=args.retries)
 
 
@@ -109,8 +107,6 @@ def _connection(args: argparse.Namespace) -> Connection:
     from ..link.connection import Connection
     from ..link.signing import load_signing_key
 
-    if args.timeout_s <= 0:
-        raise UsageError(f"--timeout-s must be positive, got {args.timeout_s:g}")
     address = parse_address(args.connection, baud=args.baud)
     key = load_signing_key(args.signing_key) if args.signing_key else None
     return Connection(address, source_system=args.source_system, heartbeat_timeout_s=args.timeout_s,

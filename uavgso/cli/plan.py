@@ -10,14 +10,15 @@ from typing import Any
 from ..pipeline import PipelineResult, problem_for, smooth, solve
 from ..planners.base import PLANNERS, PlanResult
 from ..spec import load_mission
+from . import argtypes
 
 
 def add_planner_options(p: argparse.ArgumentParser) -> None:
     """Options shared by every command that plans."""
     p.add_argument("--planner", choices=sorted(PLANNERS), help="planner (default: the mission's planner.algorithm)")
-    p.add_argument("--seed", type=int, help="random seed (default: the mission's planner.seed)")
-    p.add_argument("--population", type=int, help="swarm size (metaheuristics)")
-    p.add_argument("--iterations", type=int, help="iterations (metaheuristics)")
+    p.add_argument("--seed", type=argtypes.seed, help="random seed (default: the mission's planner.seed)")
+    p.add_argument("--population", type=argtypes.count, help="swarm size (metaheuristics)")
+    p.add_argument("--iterations", type=argtypes.non_negative_int, help="iterations (metaheuristics)")
     p.add_argument("--variant", choices=("default", "paper"),
                    help="metaheuristic variant: default (with local search) or paper (as written)")
 

@@ -30,6 +30,7 @@ from ..geo import enu_to_geodetic
 from ..spec import MissionSpec
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
 from .profiles import AutopilotProfile, profile_for, renumber
+from .validate import validate_plan
 
 log = logging.getLogger(__name__)
 
@@ -221,7 +222,8 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
     (PX4: climbs at 3 m/s) a second stop ``approach_stop_m`` before each corner on the leg into it, so that
     the overshoot stays on the leg and the corner is reached slowly; a fixed yaw where it is honoured;
     the mission's end; every item in the autopilot's native form (:attr:`AutopilotProfile.native`);
-    and a fence around the map and the launch point, ``FLIGHT_FENCE_MARGIN_M`` wider. Where the autopilot
+    and a fence around the map and the launch point, ``FLIGHT_FENCE_MARGIN_M`` wider; the whole is validated
+    (:func:`uavgso.mission.validate.validate_plan`). Where the autopilot
     flies AMSL altitudes better (PX4), ``ground_amsl_m`` (the vehicle's altitude estimate where it stands)
     is plan height 0 and positional items carry AMSL altitudes.
     """
@@ -288,4 +290,5 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
         fence = compile_fence(spec, profile.name, margin_m=FLIGHT_FENCE_MARGIN_M, include_enu=pts[:1])
         metadata.update({"fence_alt_max_m": float(spec.bounds.max[2]),
                          "fence_alt_max_param": profile.fence_alt_max_param})
-    return MissionPlan(mission=mission, fence=fence, home=home, autopilot=profile.name, metadata=metadata)
+    plan = MissionPlan(mission=mission, fence=fence, home=home, autopilot=profile.name, metadata=metadata)
+    return validate_plan(plan, "flight mission")  # it goes to the vehicle without passing a file

@@ -101,6 +101,7 @@ class MGSOPlanner(SwarmPlanner):
 
     name = "mgso"
     Params = MGSOParams
+    pair_bytes = 40.0  # distances(): known, d and the previous d (float64), masks, endpoint differences
 
     def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> PlanResult:
         started = time.perf_counter()

@@ -18,6 +18,21 @@ from . import paths as ops
 
 Path = NDArray[np.int64]
 
+# The memory estimate of a swarm's working set (SwarmPlanner.working_set_bytes), per path cell, member,
+# pair of members and iteration: three int64 copies of each member's path (current, new, and a personal
+# best or an elite) and its cells as float64 ENU points when distances are measured; the memoised
+# local-search results (key and value, at most LS_CACHE_PER_MEMBER per member, LS_CACHE_MIN in all);
+# object headers and per-member arrays; one float of best-cost history per iteration.
+PATH_BYTES_PER_CELL = 3 * 8 + 3 * 8
+MEMBER_OVERHEAD_BYTES = 512
+LS_CACHE_PER_MEMBER, LS_CACHE_MIN = 4, 1024
+HISTORY_BYTES_PER_ITERATION = 32
+
+
+def ls_cache_entries(population: int) -> int:
+    """How many local-search results a swarm of ``population`` memoises (the oldest go first)."""
+    return max(LS_CACHE_MIN, LS_CACHE_PER_MEMBER * population)
+
 
 @dataclass(frozen=True)
 class SwarmParams:
@@ -59,6 +74,7 @@ class SwarmPlanner:
 
     name: str
     Params: type[SwarmParams] = SwarmParams
+    pair_bytes: float = 0.0  # memory per pair of members (mGSO's distance matrices)
 
     def __init__(self, params: SwarmParams | None = None) -> None:
         self.params = params if params is not None else self.Params()
@@ -67,18 +83,30 @@ class SwarmPlanner:
     def variant(self) -> str:
         return self.params.variant
 
+    def working_set_bytes(self, problem: PlanningProblem) -> float:
+        """An estimate of the memory :meth:`solve` holds beyond the grid (constants above), for the memory
+        guard: paths as long as Algorithm 2's walk can make them, per member, pair and iteration."""
+        p = self.params
+        walk = int(np.abs(np.asarray(problem.goal_idx) - np.asarray(problem.start_idx)).sum()) + 2 * p.nv_max + 4
+        cells = float(min(problem.grid.n_points, walk))
+        members, pairs = float(p.population), float(p.population) ** 2
+        cache = ls_cache_entries(p.population) * (2 * 8 * cells + MEMBER_OVERHEAD_BYTES)
+        return (members * (PATH_BYTES_PER_CELL * cells + MEMBER_OVERHEAD_BYTES) + cache + pairs * self.pair_bytes
+                + (p.iterations + 1.0) * HISTORY_BYTES_PER_ITERATION)
+
 
 def context_for(problem: PlanningProblem, rng: np.random.Generator, p: SwarmParams) -> "SwarmContext":
     """The operators configured by a swarm planner's parameters (see SwarmParams)."""
     p = p.resolved()
     return SwarmContext(problem, rng, local_search=bool(p.local_search), slide=bool(p.slide), z_links=p.z_links,
-                        nv_max=p.nv_max, keep_p=p.keep_direction_p, n_tries=p.n_tries)
+                        nv_max=p.nv_max, keep_p=p.keep_direction_p, n_tries=p.n_tries,
+                        ls_cache_entries=ls_cache_entries(p.population))
 
 
 class SwarmContext:
     def __init__(self, problem: PlanningProblem, rng: np.random.Generator, *, local_search: bool,
                  nv_max: int = 100, keep_p: float = 0.0, slide: bool = False, n_tries: int = 10,
-                 ls_passes: int = 3, z_links: bool = True) -> None:
+                 ls_passes: int = 3, z_links: bool = True, ls_cache_entries: int = LS_CACHE_MIN) -> None:
         g = problem.grid
         self.problem = problem
         self.rng = rng
@@ -94,6 +122,7 @@ class SwarmContext:
         self.local_search = local_search
         self.ls_passes = ls_passes
         self._ls_cache: dict[bytes, Path] = {}
+        self._ls_cache_entries = ls_cache_entries
         self.z_links = z_links
         self.nv_max = nv_max
         self.keep_p = keep_p
@@ -105,7 +134,8 @@ class SwarmContext:
         self.best_path: Path = np.array([self.start], np.int64)
 
     def _finish(self, path: Path) -> Path:
-        """Apply the local search (default variants) to a new path; results are memoised per path."""
+        """Apply the local search (default variants) to a new path; results are memoised per path (the
+        newest ``ls_cache_entries``: the local search is deterministic, so forgetting costs time only)."""
         if not self.local_search:
             return path
         key = path.tobytes()
@@ -118,6 +148,8 @@ class SwarmContext:
             if len(new) == len(path) and np.array_equal(new, path):
                 break
             path = new
+        if len(self._ls_cache) >= self._ls_cache_entries:
+            del self._ls_cache[next(iter(self._ls_cache))]
         self._ls_cache[key] = path
         return path
 
