@@ -71,6 +71,8 @@ def _write(tmp_path, **changes):
     ({"grid": {"step_m": 0.001}}, 2, "max_memory_mb"),
     ({"obstacles": [{"type": "box", "min": [0, 5, 0], "max": [10, 6, 6]}]}, 6, "unreachable"),
     ({"planner": {"algorithm": "mgso", "rhoo": 1}}, 2, "planner.rhoo"),
+    ({"planner": {"algorithm": "mgso", "population": 1_000_000_000}}, 2, "planner.population 1000000000"),
+    ({"vehicle": {"max_accel_m_s2": 1e300}}, 2, "vehicle.max_accel_m_s2"),
 ])
 def test_bad_input_one_line_error(tmp_path, capsys, changes, code, words):
     rc, out, err = run(capsys, "plan", _write(tmp_path, **changes))

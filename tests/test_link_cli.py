@@ -10,6 +10,7 @@ import io
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,7 @@ from uavgso.link.faults import FaultConfig
 from uavgso.link.testing import free_udp_port, sample_fence, sample_mission
 from uavgso.link.verify import diff_items
 from uavgso.link.vehicle_state import DEFAULT_HOME
-from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType
+from uavgso.mission.items import MavCmd, MavFrame, MavMissionResult, MissionPlan, MissionType
 from uavgso.mission.planfile import read_plan, write_plan
 from uavgso.mission.profiles import ARDUPILOT, profile_for
 from uavgso.mission.source import load_mission_plan
@@ -219,3 +220,78 @@ def test_console_entry_point_exit_code_without_traceback(plan_file):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 3
     assert "Traceback" not in proc.stderr and "no heartbeat" in proc.stderr
+
+
+def test_a_missing_mission_file_is_exit_2_before_any_connection(capsys, tmp_path):
+    """Without --autopilot too: the file is read and checked before connecting, not after a heartbeat wait."""
+    started = time.monotonic()
+    code, _, err = run(capsys, "upload", str(tmp_path / "nope.waypoints"), "--connection",
+                       f"udpout:127.0.0.1:{free_udp_port()}", "--timeout-s", "60")
+    assert code == 2 and "No such file" in one_line_error(err)
+    assert time.monotonic() - started < 30  # the heartbeat timeout (60 s) was never waited for
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["plan", "missions/map1.yaml", "--seed", "-5"], "argument --seed: must be >= 0, got -5"),
+    (["plan", "missions/map1.yaml", "--population", "0"], "argument --population: must be >= 1"),
+    (["upload", "m.plan", "--connection", "udpout:127.0.0.1:9", "--timeout-s", "inf"], "expected a finite number"),
+    (["upload", "m.plan", "--connection", "udpout:127.0.0.1:9", "--timeout-s", "nan"], "expected a finite number"),
+    (["upload", "m.plan", "--connection", "udpout:127.0.0.1:9", "--timeout-s", "-1"], "must be a number > 0"),
+    (["upload", "m.plan", "--connection", "udpout:127.0.0.1:9", "--timeout-s", "soon"], "expected a number"),
+    (["download", "--connection", "udpout:127.0.0.1:9", "-o", "x.plan", "--retries", "-1"], "argument --retries"),
+    (["clear", "--connection", "udpout:127.0.0.1:9", "--source-system", "0"], "between 1 and 255"),
+    (["fly", "missions/map1.yaml", "--connection", "udpout:127.0.0.1:9", "--link-timeout-s", "inf"],
+     "argument --link-timeout-s"),
+    (["fake-autopilot", "--connection", "udpin:127.0.0.1:0", "--speedup", "nan"], "argument --speedup"),
+])
+def test_numeric_options_are_checked_where_they_are_read(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert err.count("\n") == 1 and message in err
+
+
+def _mavproxy_px4_file(tmp_path: Path) -> Path:
+    """A PX4 mission as MAVProxy's ``wp save`` writes it: no home line, line 0 is the takeoff."""
+    lines = ["QGC WPL 110"]
+    for item in sample_mission(7, "px4"):
+        x, y = (item.x / 1e7, item.y / 1e7) if item.frame != MavFrame.MISSION else (0.0, 0.0)
+        lines.append("\t".join(str(v) for v in (item.seq, item.current, int(item.frame), int(item.command),
+                                                 item.param1, item.param2, item.param3, item.param4,
+                                                 f"{x:f}", f"{y:f}", item.z, item.autocontinue)))
+    path = tmp_path / "saved.waypoints"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_px4_file_saved_by_mavproxy_uploads_every_item_to_px4(capsys, tmp_path):
+    with FakeAutopilot("px4") as vehicle:
+        code, out, err = run(capsys, "upload", str(_mavproxy_px4_file(tmp_path)), "--connection",
+                             vehicle.gcs_address)
+        stored = vehicle.state.lists[MissionType.MISSION]
+    assert code == 0, err
+    assert "7 mission items" in out and len(stored) == 7 and stored[0].command == MavCmd.NAV_TAKEOFF
+
+
+def test_a_px4_file_saved_by_mavproxy_is_refused_by_an_ardupilot_vehicle_untouched(capsys, tmp_path):
+    with FakeAutopilot("ardupilot") as vehicle:
+        before = repr(vehicle.state.lists)
+        code, out, err = run(capsys, "upload", str(_mavproxy_px4_file(tmp_path)), "--connection",
+                             vehicle.gcs_address)
+        after = repr(vehicle.state.lists)
+    assert code == 2 and out == ""
+    assert "NAV_TAKEOFF in frame 6, not a home line" in one_line_error(err)
+    assert after == before
+
+
+def test_a_fence_only_plan_exports_to_a_plan_but_is_not_uploaded(capsys, tmp_path):
+    fence_only = MissionPlan(mission=(), fence=sample_fence(), home=DEFAULT_HOME, autopilot="px4")
+    src = write_plan(fence_only, tmp_path / "fence.plan")
+    code, _, err = run(capsys, "export", str(src), "-o", str(tmp_path / "copy.plan"))
+    assert code == 0, err
+    assert len(read_plan(tmp_path / "copy.plan").fence) == 4
+    with FakeAutopilot("px4") as vehicle:
+        assert run(capsys, "upload", str(_mavproxy_px4_file(tmp_path)), "--connection", vehicle.gcs_address)[0] == 0
+        before = repr(vehicle.state.lists)
+        code, out, err = run(capsys, "upload", str(src), "--connection", vehicle.gcs_address)
+        after = repr(vehicle.state.lists)
+    assert code == 2 and "uavgso clear" in one_line_error(err) and after == before

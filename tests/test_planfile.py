@@ -282,6 +282,93 @@ def test_malformed_wpl(tmp_path: Path, text: str, message: str) -> None:
         read_wpl(path)
 
 
+def mavproxy_saved(items: tuple[MissionItem, ...], path: Path) -> Path:
+    """``items`` saved as MAVProxy's ``wp save`` does: pymavlink's MAVWPLoader writing the MISSION_ITEMs the
+    vehicle returned (MAVProxy turns each MISSION_ITEM_INT into a MISSION_ITEM, frame kept: PX4's INT ids)."""
+    from pymavlink import mavutil, mavwp
+
+    loader = mavwp.MAVWPLoader()
+    for item in items:
+        scale = 1e-7 if item.frame != MavFrame.MISSION else 1.0
+        loader.add(mavutil.mavlink.MAVLink_mission_item_message(
+            1, 1, item.seq, item.frame, item.command, item.current, item.autocontinue, item.param1, item.param2,
+            item.param3, item.param4, item.x * scale, item.y * scale, item.z, MissionType.MISSION))
+    loader.save(str(path))
+    return path
+
+
+def test_a_px4_mission_saved_by_mavproxy_keeps_every_item(tmp_path: Path) -> None:
+    """MAVProxy saves a PX4 mission without a home line (PX4's seq 0 is its first item): read for PX4 every
+    line is an item (the takeoff is not taken for home and dropped), and nothing is taken for a home."""
+    plan = make_plan("px4")
+    path = mavproxy_saved(plan.mission, tmp_path / "saved.waypoints")
+    assert path.read_text().splitlines()[1].split("\t")[3] == "22"  # line 0 is the takeoff
+    for autopilot in ("px4", None):  # None: the file's layout (no home line) says PX4
+        back = read_wpl(path, autopilot=autopilot)
+        assert back.autopilot == "px4" and back.home is None
+        assert [i.command for i in back.mission] == [i.command for i in plan.mission]
+        assert all(abs(b.x - i.x) <= 10 and abs(b.y - i.y) <= 10  # MAVProxy writes 6 decimals (%f)
+                   for b, i in zip(back.mission, plan.mission))
+    with pytest.raises(MissionFileError, match="NAV_TAKEOFF in frame 6, not a home line"):
+        read_wpl(path, autopilot="ardupilot")  # ArduPilot would overwrite the takeoff with its home
+    with pytest.raises(UsageError, match="needs the planned home position"):
+        plan_to_json(read_wpl(path))
+    assert_same_items(read_wpl(write_wpl(read_wpl(path), tmp_path / "again.waypoints")).mission,
+                      read_wpl(path).mission)
+
+
+def test_an_ardupilot_mission_saved_by_mavproxy_reads_with_its_home(tmp_path: Path) -> None:
+    plan = make_plan("ardupilot")
+    path = mavproxy_saved(plan.mission, tmp_path / "saved.waypoints")
+    back = read_wpl(path)
+    assert back.autopilot == "ardupilot" and back.home is not None
+    assert back.home.alt_m == 488.0 and [i.command for i in back.mission] == [i.command for i in plan.mission]
+
+
+def test_px4_files_with_a_home_line_still_read_as_before(tmp_path: Path) -> None:
+    """uavgso (before) and Mission Planner (command 0) wrote a home line into PX4 files too: it is home."""
+    plan = make_plan("px4")
+    lines = plan_to_wpl(make_plan("ardupilot")).splitlines()  # home line, then the same flown items
+    for command in ("16", "0"):
+        home = lines[1].split("\t")
+        home[3] = command
+        path = tmp_path / f"old{command}.waypoints"
+        path.write_text("\n".join([lines[0], "\t".join(home), *lines[2:]]) + "\n")
+        back = read_wpl(path, autopilot="px4")
+        assert back.home is not None and back.home.alt_m == 488.0
+        assert [i.command for i in back.mission] == [i.command for i in plan.mission]
+
+
+def test_a_px4_mission_starting_with_an_amsl_waypoint_is_never_taken_for_home(tmp_path: Path) -> None:
+    first = MissionItem(seq=0, frame=MavFrame.GLOBAL_INT, command=MavCmd.NAV_WAYPOINT, param4=0.0,
+                        x=473977420, y=85455940, z=500.0, current=1)
+    plan = make_plan("px4")
+    plan = MissionPlan(mission=(first, *(replace_seq(i, i.seq + 1) for i in plan.mission)), home=plan.home)
+    back = read_wpl(write_wpl(plan, tmp_path / "amsl.waypoints"), autopilot="px4")  # the home comment says so
+    assert_same_items(back.mission, plan.mission)
+    with pytest.raises(UsageError, match="takes for the home line"):
+        plan_to_wpl(MissionPlan(mission=plan.mission))  # without a home (no comment) it would be
+
+
+def replace_seq(item: MissionItem, seq: int) -> MissionItem:
+    from dataclasses import replace
+
+    return replace(item, seq=seq, current=0)
+
+
+def test_deeply_nested_metadata_does_not_break_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    doc = json.loads(plan_to_json(make_plan("px4")))
+    nested: Any = 1
+    for _ in range(900):
+        nested = {"a": nested}
+    doc["uavgso"] = {"deep": nested, "mission_name": "kept"}
+    src = tmp_path / "deep.plan"
+    src.write_text(json.dumps(doc))
+    out = tmp_path / "out.plan"
+    assert _run_export(["export", str(src), "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["uavgso"]["mission_name"] == "kept"
+
+
 # ------------------------------------------------------------------------------------ source and export
 
 

@@ -139,3 +139,38 @@ def test_bundled_demo_mission_is_map1():
     paper = load(MISSIONS / "map1.yaml")
     assert {k: v for k, v in bundled.items() if k not in margins} == \
         {k: v for k, v in paper.items() if k not in margins}
+
+
+@pytest.mark.parametrize("planner", ["mgso", "pso", "iba", "bbo"])
+def test_a_runaway_swarm_is_refused_by_the_memory_guard_before_it_starts(map1, map1_problem, planner):
+    """The guard covers the planner's working set too (docs/mission-files.md, grid.max_memory_mb): a
+    population of 10^9 is refused at once, not grown into 16 MB/s until the machine runs out."""
+    from uavgso.pipeline import planner_for, solve
+
+    with pytest.raises(MissionFileError, match="planner.population 1000000000.*grid.max_memory_mb"):
+        solve(map1, planner, 0, map1_problem, population=10**9)
+    with pytest.raises(MissionFileError, match="planner.iterations 1000000000"):
+        solve(map1, planner, 0, map1_problem, iterations=10**9)
+    budget = planner_for(map1, planner).working_set_bytes(map1_problem) / 2**20
+    assert 0.1 < budget < 50  # the mission's own budget is far inside the limit
+
+
+def test_the_local_search_memo_is_bounded_and_forgetting_changes_nothing(map1, map1_problem, monkeypatch):
+    import numpy as np
+
+    from uavgso.pipeline import planner_for
+    from uavgso.planners import swarm
+
+    full = planner_for(map1, "mgso", iterations=8).solve(map1_problem, np.random.default_rng(4))
+    contexts = []
+    original = swarm.SwarmContext.__init__
+
+    def spy(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        contexts.append(self)
+
+    monkeypatch.setattr(swarm.SwarmContext, "__init__", spy)
+    monkeypatch.setattr(swarm, "ls_cache_entries", lambda population: 3)
+    small = planner_for(map1, "mgso", iterations=8).solve(map1_problem, np.random.default_rng(4))
+    assert len(contexts[0]._ls_cache) <= 3 and contexts[0].evaluations > 100
+    assert np.array_equal(small.path_idx, full.path_idx) and small.cost == full.cost and small.history == full.history

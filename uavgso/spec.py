@@ -18,6 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .errors import MissionFileError
 from .files import read_text_file
 
+#: No multicopter accelerates harder (100 g); the trajectory's timing overflows far beyond it (1e30).
+MAX_ACCEL_M_S2 = 1000.0
+
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
 
@@ -140,7 +143,7 @@ class PlannerSpec(BaseModel):
 class VehicleSpec(_Model):
     cruise_speed_m_s: float = Field(default=2.0, gt=0)
     max_speed_m_s: float = Field(default=3.0, gt=0)
-    max_accel_m_s2: float = Field(default=2.0, gt=0)
+    max_accel_m_s2: float = Field(default=2.0, gt=0, le=MAX_ACCEL_M_S2)
     acceptance_radius_m: float = Field(default=0.5, gt=0)
 
     @model_validator(mode="after")

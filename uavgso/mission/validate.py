@@ -30,6 +30,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -142,8 +143,8 @@ def _check_kind(item: MissionItem, mission_type: MissionType) -> None:
     if mission_type == MissionType.FENCE:
         if item.command not in FENCE_COMMANDS:
             raise _Invalid(f"command {command_name(item.command)} is not a fence command")
-        if item.command in _CIRCLE and not (item.param1 > 0 and math.isfinite(item.param1)):
-            raise _Invalid(f"circle radius (param1) {item.param1!r} must be a finite number > 0")
+        if item.command in _CIRCLE and not 0 < item.param1 <= FLOAT32_MAX:
+            raise _Invalid(f"circle radius (param1) {item.param1!r} must be > 0 and within float32")
     elif mission_type == MissionType.RALLY:
         if item.command != MavCmd.NAV_RALLY_POINT:
             raise _Invalid(f"command {command_name(item.command)} is not a rally point")
@@ -176,8 +177,8 @@ def item_problem(item: MissionItem, mission_type: MissionType, profile: Autopilo
     the line or JSON path of a bad item."""
     try:
         _check_ids(item, mission_type)
-        _check_values(item, profile)
         _check_kind(item, mission_type)
+        _check_values(item, profile)
     except _Invalid as exc:
         return str(exc)
     return None
@@ -195,8 +196,10 @@ def validate_items(items: Sequence[MissionItem], mission_type: MissionType, prof
     if len(items) > UINT16_MAX:
         raise MissionFileError(f"{len(items)} {name} items do not fit MAVLink's 16-bit count")
     for index, item in enumerate(items):
-        problem = (f"seq {item.seq} at position {index}: seq must count from 0 without gaps"
-                   if item.seq != index else item_problem(item, mission_type, profile))
+        if item.seq != index:
+            raise MissionFileError(f"{item_label(replace(item, seq=index), name)}: seq {item.seq} at position "
+                                   f"{index}: seq must count from 0 without gaps")
+        problem = item_problem(item, mission_type, profile)
         if problem:
             raise MissionFileError(f"{item_label(item, name)}: {problem}")
     if mission_type == MissionType.FENCE:

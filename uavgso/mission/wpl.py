@@ -53,7 +53,6 @@ from .validate import (INT32_MAX, INT32_MIN, UINT16_MAX, command_name, home_prob
 HEADER = "QGC WPL 110"
 HOME_COMMENT = "# planned home (not a mission item):"
 _HOME_COMMENT = re.compile(r"#\s*planned home[^:]*:\s*(\S+)\s+(\S+)\s+(\S+)\s*$")
-_HOME_COMMANDS = (0, MavCmd.NAV_WAYPOINT)  # Mission Planner writes command 0 on its home line
 _INT_FIELDS = {0: "seq", 1: "current", 2: "frame", 3: "command", 11: "autocontinue"}
 _FLOAT_FIELDS = {4: "param1", 5: "param2", 6: "param3", 7: "param4", 8: "latitude", 9: "longitude", 10: "altitude"}
 
@@ -75,7 +74,7 @@ def _line(item: MissionItem) -> str:
 
 
 def _is_home_line(item: MissionItem, frame_in_file: int) -> bool:
-    return item.seq == 0 and item.command in _HOME_COMMANDS and frame_in_file == MavFrame.GLOBAL
+    return item.seq == 0 and item.command == MavCmd.NAV_WAYPOINT and frame_in_file == MavFrame.GLOBAL
 
 
 def plan_to_wpl(plan: MissionPlan) -> str:
@@ -174,6 +173,8 @@ def _read_lines(text: str, source: str) -> tuple[GeoPoint | None, list[tuple[Mis
         if len(fields) != 12:
             raise MissionFileError(f"{where}: expected 12 fields, got {len(fields)}")
         item, frame_in_file = _parse_line(fields, where)
+        if item.seq == 0 and item.command == 0 and frame_in_file == MavFrame.GLOBAL:
+            item = replace(item, command=MavCmd.NAV_WAYPOINT)  # Mission Planner's home line (as pymavlink reads it)
         if item.seq != len(parsed):
             raise MissionFileError(f"{where}: seq {item.seq} out of order (expected {len(parsed)})")
         parsed.append((item, frame_in_file, where))
