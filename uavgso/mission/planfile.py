@@ -82,6 +82,19 @@ def has_position(frame: int) -> bool:
     return frame != MavFrame.MISSION
 
 
+def file_xy(frame: int, a: float, b: float) -> tuple[int, int]:
+    """MISSION_ITEM_INT's x, y for a file's params 5 and 6 (lat/lon degrees in positional frames, else plain
+    numbers); ValueError saying why when they are not a place on the earth or do not fit int32."""
+    if has_position(frame):
+        problem = lat_lon_problem(a, b)
+        if problem:
+            raise ValueError(problem)
+        return round(a * 1e7), round(b * 1e7)
+    if not all(INT32_MIN <= v <= INT32_MAX for v in (a, b)):
+        raise ValueError(f"x, y {a!r}, {b!r} do not fit int32 (frame {int(frame)} has no latitude/longitude)")
+    return round(a), round(b)
+
+
 # ----------------------------------------------------------------------------------------------- writing
 
 def _json_number(value: float, what: str) -> float | None:
@@ -263,10 +276,10 @@ def _latlon(value: Any, where: str, n: int = 2) -> list[float]:
 
 def _degE7(lat: float, lon: float, where: str) -> tuple[int, int]:
     """Latitude/longitude in degrees as degE7 integers, refused when they are not a place on the earth."""
-    problem = lat_lon_problem(lat, lon)
-    if problem:
-        raise _Bad(f"{where}: {problem}")
-    return round(lat * 1e7), round(lon * 1e7)
+    try:
+        return file_xy(MavFrame.GLOBAL_INT, lat, lon)
+    except ValueError as exc:
+        raise _Bad(f"{where}: {exc}") from None
 
 
 def _checked(item: MissionItem, where: str, profile: AutopilotProfile) -> MissionItem:
@@ -296,13 +309,10 @@ def _read_item(raw: Any, where: str, profile: AutopilotProfile) -> MissionItem:
     if len(params) != 7:
         raise _Bad(f"{where}.params: expected 7 values, got {len(params)}")
     p = [_number(v, f"{where}.params[{i}]", null=math.nan) for i, v in enumerate(params)]
-    lat, lon = (0.0 if math.isnan(v) else v for v in p[4:6])
-    if has_position(frame):
-        x, y = _degE7(lat, lon, f"{where}.params[4:6]")
-    elif all(INT32_MIN <= v <= INT32_MAX for v in (lat, lon)):
-        x, y = round(lat), round(lon)
-    else:
-        raise _Bad(f"{where}.params[4:6]: {lat!r}, {lon!r} do not fit int32 (frame {frame} has no latitude/longitude)")
+    try:
+        x, y = file_xy(frame, *(0.0 if math.isnan(v) else v for v in p[4:6]))
+    except ValueError as exc:
+        raise _Bad(f"{where}.params[4:6]: {exc}") from None
     item = MissionItem(seq=0, frame=frame, command=known_command(command), param1=p[0], param2=p[1], param3=p[2],
                        param4=p[3], x=x, y=y, z=p[6], autocontinue=int(auto))
     return _checked(item, where, profile)

@@ -45,10 +45,9 @@ from pathlib import Path
 from ..errors import MissionFileError, UsageError
 from ..files import read_text_file, write_text_file
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan
-from .planfile import file_frame, has_position, int_frame, known_command
+from .planfile import file_frame, file_xy, has_position, int_frame, known_command
 from .profiles import ARDUPILOT, profile_for, renumber
-from .validate import (INT32_MAX, INT32_MIN, UINT16_MAX, command_name, home_problem, item_problem, lat_lon_problem,
-                       validate_plan)
+from .validate import UINT16_MAX, command_name, home_problem, item_problem, validate_plan
 
 HEADER = "QGC WPL 110"
 HOME_COMMENT = "# planned home (not a mission item):"
@@ -124,15 +123,10 @@ def _parse_line(fields: list[str], where: str) -> tuple[MissionItem, int]:
         frame = int_frame(frame_in_file)
     except ValueError as exc:
         raise MissionFileError(f"{where}: frame: {exc}") from None
-    if has_position(frame):
-        problem = lat_lon_problem(lat, lon)
-        if problem:
-            raise MissionFileError(f"{where}: {problem}")
-        x, y = round(lat * 1e7), round(lon * 1e7)
-    elif all(INT32_MIN <= v <= INT32_MAX for v in (lat, lon)):
-        x, y = round(lat), round(lon)
-    else:
-        raise MissionFileError(f"{where}: x, y {lat!r}, {lon!r} do not fit int32 (frame {frame_in_file})")
+    try:
+        x, y = file_xy(frame, lat, lon)
+    except ValueError as exc:
+        raise MissionFileError(f"{where}: {exc}") from None
     item = MissionItem(seq=seq, frame=frame, command=known_command(command), param1=p1, param2=p2, param3=p3,
                        param4=p4, x=x, y=y, z=alt, current=current, autocontinue=autocontinue)
     return item, frame_in_file
