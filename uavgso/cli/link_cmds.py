@@ -12,8 +12,9 @@ import logging
 import sys
 from typing import TYPE_CHECKING, TextIO
 
-from ..errors import UsageError
 from ..mission.items import GeoPoint, MissionPlan, MissionType
+from ..mission.validate import UPLOAD_CLEARS, require_mission_items
+from . import argtypes
 from .status_line import StatusLine
 
 if TYPE_CHECKING:  # the link modules import pymavlink: only on use
@@ -52,16 +53,16 @@ class _Progress:
 
 def _add_link_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connection", required=True, metavar="CONN", help=CONNECTION_HELP)
-    parser.add_argument("--baud", type=int, metavar="N", help="serial baud rate (required for a device path)")
+    parser.add_argument("--baud", type=argtypes.count, metavar="N", help="serial baud rate (required for a device path)")
     parser.add_argument("--autopilot", choices=("px4", "ardupilot"),
                         help="the autopilot's kind; default: from its HEARTBEAT (needed for generic autopilots)")
     parser.add_argument("--signing-key", metavar="FILE",
                         help="MAVLink 2 signing key file: 32 raw bytes, or a passphrase (hashed with SHA-256)")
-    parser.add_argument("--timeout-s", type=float, default=10.0, metavar="S",
+    parser.add_argument("--timeout-s", type=argtypes.positive, default=10.0, metavar="S",
                         help="how long to wait for the vehicle's heartbeat (default 10)")
-    parser.add_argument("--source-system", type=int, default=255, metavar="ID",
+    parser.add_argument("--source-system", type=argtypes.system_id, default=255, metavar="ID",
                         help="our MAVLink system id (default 255, as a GCS)")
-    parser.add_argument("--retries", type=int, default=5, metavar="N",
+    parser.add_argument("--retries", type=argtypes.non_negative_int, default=5, metavar="N",
                         help="resend rounds before a silent vehicle fails a transfer (default 5)")
 
 
@@ -70,9 +71,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
     up = subparsers.add_parser("upload", help="upload a mission (and fence) to a vehicle and verify it",
                                description="Upload the mission, fence and rally points of MISSION (a mission "
-                                           "file or a QGC .plan) to the vehicle, then read them back and "
-                                           "compare (unless --no-verify).", epilog=EXAMPLES, formatter_class=fmt)
-    up.add_argument("mission", metavar="MISSION|FILE.plan", help="mission file or QGroundControl .plan")
+                                           "file, a QGC .plan or a .waypoints file) to the vehicle, then read "
+                                           "them back and compare (unless --no-verify). The file is read and "
+                                           "checked before connecting.", epilog=EXAMPLES, formatter_class=fmt)
+    up.add_argument("mission", metavar="MISSION|FILE.plan|FILE.waypoints",
+                    help="mission YAML (planned now), QGroundControl .plan or WPL 110 .waypoints file")
     _add_link_options(up)
     up.add_argument("--no-verify", action="store_true", help="do not read the upload back to compare it")
     up.set_defaults(func=run_upload)
@@ -95,8 +98,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _policy(args: argparse.Namespace) -> RetryPolicy:
     from ..link.transfer import RetryPolicy
 
-    if args.retries < 0:
-        raise UsageError(f"--retries must not be negative, got {args.retries}")
     return RetryPolicy(max_retries=args.retries)
 
 
@@ -106,30 +107,25 @@ def _connection(args: argparse.Namespace) -> Connection:
     from ..link.connection import Connection
     from ..link.signing import load_signing_key
 
-    if args.timeout_s <= 0:
-        raise UsageError(f"--timeout-s must be positive, got {args.timeout_s:g}")
     address = parse_address(args.connection, baud=args.baud)
     key = load_signing_key(args.signing_key) if args.signing_key else None
     return Connection(address, source_system=args.source_system, heartbeat_timeout_s=args.timeout_s,
                       autopilot=args.autopilot, signing_key=key)
 
 
-def _load_plan(path: str, autopilot: str) -> MissionPlan:
-    from ..mission.source import load_mission_plan
-
-    return load_mission_plan(path, autopilot=autopilot)
-
-
 def run_upload(args: argparse.Namespace) -> int:
     from ..link.transfer import upload_plan
+    from ..mission.source import open_mission
 
     policy = _policy(args)
     conn = _connection(args)
-    plan = _load_plan(args.mission, args.autopilot) if args.autopilot else None  # fail fast on a bad file
+    # Read, check (and plan) the mission before connecting: a bad file is exit 2 at once. Without --autopilot
+    # it is checked as for PX4, whose checks are the looser (ArduPilot's own follow once it has answered).
+    source = open_mission(args.mission, autopilot=args.autopilot or "px4")
+    require_mission_items(source.default, args.mission, UPLOAD_CLEARS)
     uploading, verifying = _Progress("uploading", sys.stderr), _Progress("verifying", sys.stderr)
     with conn:
-        if plan is None:
-            plan = _load_plan(args.mission, conn.autopilot)
+        plan = source.plan_for(conn.autopilot)
         try:
             report = upload_plan(conn, plan, verify=not args.no_verify, policy=policy, on_progress=uploading,
                                  on_verify_progress=verifying)
