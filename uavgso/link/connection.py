@@ -28,6 +28,8 @@ log = logging.getLogger(__name__)
 #: (and the user told why nothing else gets through) instead of looking like no vehicle at all.
 _UNSIGNED_ALLOWED = frozenset({0, 109})  # HEARTBEAT, RADIO_STATUS
 _STATUSTEXT_KEEP = 500  # a long session keeps only the most recent STATUSTEXTs
+#: How long a refused TCP connect is tried again (a SITL opening its ports), not the whole heartbeat timeout.
+_CONNECT_RETRY_S = 1.0
 
 
 class Subscription:
@@ -83,7 +85,7 @@ class Connection:
         self._endpoint = MavEndpoint(self.address, source_system=source_system, source_component=source_component,
                                      signing_key=signing_key,
                                      allow_unsigned=(lambda msg_id: msg_id in _UNSIGNED_ALLOWED),
-                                     connect_timeout_s=heartbeat_timeout_s)
+                                     connect_timeout_s=min(heartbeat_timeout_s, _CONNECT_RETRY_S))
         self.target_system = 0
         self.target_component = 0
         self.autopilot = ""
@@ -120,7 +122,8 @@ class Connection:
     def open(self) -> "Connection":
         """Open the link, start heartbeats and wait for the autopilot's HEARTBEAT (ConnectionTimeout).
 
-        ``heartbeat_timeout_s`` bounds the whole of it, a TCP connect included.
+        ``heartbeat_timeout_s`` bounds the whole of it. A host name that does not resolve fails at once
+        (LinkError, exit 4), a TCP connect that is refused after 1 s of tries (ConnectionTimeout, exit 3).
         """
         if self._threads or self._stop.is_set():
             raise RuntimeError("a Connection can be opened once")

@@ -18,6 +18,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 # MAVLINK20 is set by the package's __init__, which runs before this module.
@@ -33,6 +34,7 @@ log = logging.getLogger(__name__)
 Message = Any
 
 _POLL_S = 0.05
+_CONNECT_RETRY_S = 0.2
 
 
 def frame_is_signed(msg: Message) -> bool:
@@ -71,10 +73,25 @@ class MavEndpoint:
         self.rejected_count = 0  # messages dropped by the signature check (pymavlink BAD_DATA)
 
     # ------------------------------------------------------------------------------------ lifecycle
+    def _device(self) -> str:
+        """pymavlink's device string, a host name replaced by its IPv4 address (pymavlink would otherwise
+        swallow a failed lookup at every send, and the link would just look silent)."""
+        address = self.address
+        if address.kind == "serial":
+            return address.device
+        kind = socket.SOCK_STREAM if address.kind.startswith("tcp") else socket.SOCK_DGRAM
+        try:
+            found = socket.getaddrinfo(address.host, address.port, socket.AF_INET, kind)
+        except socket.gaierror as exc:
+            raise LinkError(f"cannot open {address}: the name lookup of {address.host!r} failed "
+                            f"({exc.strerror})") from None
+        return replace(address, host=found[0][4][0]).to_pymavlink()
+
     def open(self) -> None:
-        """Open the socket or port (TCP: connect, retrying until the connect timeout)."""
+        """Open the socket or port. A host name is looked up once, here (a name that does not resolve
+        fails at once, naming the lookup); a refused TCP connect is retried for ``connect_timeout_s``."""
         _ensure_mavlink2()
-        device = self.address.to_pymavlink()
+        device = self._device()
         kwargs: dict[str, Any] = dict(source_system=self.source_system, source_component=self.source_component,
                                       autoreconnect=False, retries=0)
         if self.address.kind == "serial":
@@ -88,13 +105,14 @@ class MavEndpoint:
                 raise LinkError(f"cannot open {self.address}: {exc} (install pyserial for serial links)") from None
             except OSError as exc:
                 reason = exc.strerror or str(exc)
-                if self.address.kind == "tcp_connect" and time.monotonic() < deadline:
-                    log.debug("connect to %s failed (%s); retrying", self.address, reason)
-                    time.sleep(0.2)
-                    continue
-                if self.address.kind == "tcp_connect":
-                    raise ConnectionTimeout(f"could not connect to {self.address}: {reason}") from None
-                raise LinkError(f"cannot open {self.address}: {reason}") from None
+                if self.address.kind != "tcp_connect":
+                    raise LinkError(f"cannot open {self.address}: {reason}") from None
+                if time.monotonic() + _CONNECT_RETRY_S >= deadline:
+                    tried = f"tried for {self._connect_timeout_s:g} s; " if self._connect_timeout_s >= 0.5 else ""
+                    raise ConnectionTimeout(f"could not connect to {self.address}: {reason} ({tried}is the vehicle "
+                                            "serving on that port?)") from None
+                log.debug("connecting to %s: %s; trying again", self.address, reason)
+                time.sleep(_CONNECT_RETRY_S)
         # A closed TCP peer makes pymavlink print and "reconnect" (a no-op without autoreconnect);
         # note it instead, so that the receive loop can stop.
         if self.address.kind == "tcp_connect":

@@ -3,11 +3,13 @@
 It answers MISSION_COUNT by pulling the items one at a time (PX4 flavour with MISSION_REQUEST_INT,
 ArduPilot flavour with legacy MISSION_REQUEST, as real ArduPilot does), answers an item it did not ask
 for by asking again (PX4) or with MISSION_ACK(INVALID_SEQUENCE) that does not end the transfer
-(ArduPilot), re-requests an item every
-``item_timeout_s`` and gives up after ``give_up_s`` without progress with the STATUSTEXT "Operation
-timeout" and no ACK (PX4's behaviour), stores a list only once its last item arrived, each item in the
-form the real autopilot stores it (``AutopilotProfile.stored``: ArduPilot's plain frames, centimetre
-altitudes, dropped params...), and answers a repeated last item after completion with the ACK again.
+(ArduPilot), re-requests an item every ``item_timeout_s`` and gives up after ``give_up_s`` without
+progress (PX4 flavour: with the STATUSTEXT "Operation timeout" and no ACK; ArduPilot flavour: with
+MISSION_ACK(OPERATION_CANCELLED)), stores a list only once its last item arrived, each item in the form
+the real autopilot stores it (``AutopilotProfile.stored``: ArduPilot's plain frames, centimetre
+altitudes, dropped params...), and answers an item that comes after the upload ended as each autopilot
+does: PX4 a repeated last item with its ACK again, ArduPilot any item with MISSION_ACK(ERROR), as it is
+no longer receiving.
 Downloads are served statelessly: any request for an existing seq gets that item as MISSION_ITEM_INT,
 a request beyond the list gets MISSION_ACK(INVALID_SEQUENCE). It also handles MISSION_CLEAR_ALL (the
 ArduPilot flavour, like ArduPilot, refuses MAV_MISSION_TYPE_ALL with UNSUPPORTED) and MISSION_SET_CURRENT.
@@ -145,7 +147,9 @@ class MissionServer:
         upload = self._upload
         if upload is None or upload.partner != partner or upload.mission_type != mission_type:
             done = self._completed
-            if done is not None and done[0] == partner and done[1] == mission_type and seq == done[2] - 1:
+            if self.state.autopilot == "ardupilot":
+                self._ack(partner, MavMissionResult.ERROR, mission_type)  # as ArduPilot: not receiving
+            elif done is not None and done[0] == partner and done[1] == mission_type and seq == done[2] - 1:
                 self._ack(partner, MavMissionResult.ACCEPTED, mission_type)  # our ACK was lost: repeat it
             else:
                 log.debug("ignoring item %d from %s: no upload in progress", seq, partner)
@@ -180,7 +184,10 @@ class MissionServer:
         if now - upload.last_progress_s >= self.give_up_s:
             log.debug("upload of %s abandoned at item %d", type_name(upload.mission_type), len(upload.items))
             self._upload = None
-            self.statustext("Operation timeout")
+            if self.state.autopilot == "ardupilot":
+                self._ack(upload.partner, MavMissionResult.OPERATION_CANCELLED, upload.mission_type)
+            else:
+                self.statustext("Operation timeout")
         elif now - upload.last_request_s >= self.item_timeout_s:
             self._request(upload)
 
