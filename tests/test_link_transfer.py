@@ -465,9 +465,12 @@ class _DropsFirstAck(FakeAutopilot):
 
 
 def test_lost_final_ack_is_recovered_by_repeating_the_last_item(flavour):
+    """PX4 answers the repeated last item with its ACK again; ArduPilot, no longer receiving, with
+    MAV_MISSION_ERROR, and then the list is read back (and found complete)."""
     with _DropsFirstAck(flavour) as vehicle, Connection(vehicle.gcs_address) as link:
         report = upload(link, sample_mission(5, flavour))
         assert vehicle.dropped and report.resends >= 1
+        assert report.read_back == (flavour == "ardupilot") and report.restarts == 0
         assert report.elapsed_s < 1.0
 
 
@@ -492,6 +495,10 @@ def test_item_retry_policy_is_validated():
         RetryPolicy(request_timeout_s=0)
     with pytest.raises(UsageError):
         RetryPolicy(startup_wait_s=-1)
+    with pytest.raises(UsageError):
+        RetryPolicy(max_restarts=-1)
+    with pytest.raises(UsageError):
+        RetryPolicy(item_budget_s=float("nan"))
     assert RetryPolicy().give_up_after_s == pytest.approx(9.0)
 
 
