@@ -17,7 +17,7 @@ import pytest  # noqa: E402
 from uavgso.errors import VerificationError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
 from uavgso.link.testing import sample_mission  # noqa: E402
-from uavgso.link.transfer import (MissionAckError, clear, download, set_current, upload, upload_plan,  # noqa: E402
+from uavgso.link.transfer import (clear, download, set_current, upload, upload_plan,  # noqa: E402
                                   verify_list)
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionItem, MissionType  # noqa: E402
@@ -80,7 +80,9 @@ def test_set_current_is_confirmed_and_reads_back(conn):
 
 
 def test_download_must_end_with_the_ack(conn):
-    """Without the GCS's final MISSION_ACK PX4 refuses the next upload ("Busy"); ours always sends it."""
+    """Without the GCS's final MISSION_ACK PX4 refuses the next upload as busy (MAV_MISSION_ERROR, "Busy")
+    until its 5 s protocol timeout ends the open download; ours always sends it, and an upload asks a busy
+    vehicle again (every 0.5 s, for up to RetryPolicy.startup_wait_s)."""
     items = sample_mission(4)
     upload(conn, items)
     ts, tc = conn.target_system, conn.target_component
@@ -89,9 +91,11 @@ def test_download_must_end_with_the_ack(conn):
         for seq in range(sub.get(2.0).count):
             conn.send("mission_request_int", target_system=ts, target_component=tc, seq=seq, mission_type=0)
             assert sub.get(2.0).seq == seq
-    with pytest.raises(MissionAckError) as info:
-        upload(conn, items)
-    assert info.value.result == MavMissionResult.ERROR and "Busy" in str(info.value)
+    with conn.subscribe("MISSION_ACK") as acks:
+        report = upload(conn, items)
+        answers = [int(msg.type) for msg in iter(lambda: acks.get(0.01), None)]
+    assert MavMissionResult.ERROR in answers and any("Busy" in text for text in report.statustexts)
+    assert 1.0 < report.elapsed_s < 12.0
     conn.send("mission_ack", target_system=ts, target_component=tc, type=0, mission_type=0)
     download(conn)  # ends with the ACK ...
     assert upload(conn, items).elapsed_s < 1.0  # ... so the next upload goes through at once

@@ -108,9 +108,9 @@ class MavEndpoint:
                 if self.address.kind != "tcp_connect":
                     raise LinkError(f"cannot open {self.address}: {reason}") from None
                 if time.monotonic() + _CONNECT_RETRY_S >= deadline:
-                    tried = f"tried for {self._connect_timeout_s:g} s; " if self._connect_timeout_s >= 0.5 else ""
-                    raise ConnectionTimeout(f"could not connect to {self.address}: {reason} ({tried}is the vehicle "
-                                            "serving on that port?)") from None
+                    raise ConnectionTimeout(f"could not connect to {self.address}: {reason} (tried for "
+                                            f"{self._connect_timeout_s:g} s; is the vehicle serving on that port?)"
+                                            ) from None
                 log.debug("connecting to %s: %s; trying again", self.address, reason)
                 time.sleep(_CONNECT_RETRY_S)
         # A closed TCP peer makes pymavlink print and "reconnect" (a no-op without autoreconnect);

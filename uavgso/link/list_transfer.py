@@ -5,11 +5,13 @@ abandons a transfer, and the settling of a lost final MISSION_ACK by reading the
 Only the messages of the mission protocol are used (no custom messages). Timing
 (:class:`RetryPolicy`; the MAVLink dev guide's and QGC's 1.5 s / 0.25 s / 5 retries):
 
-* The message we wait on an answer to is sent again every ``item_timeout_s``: MISSION_COUNT until the
-  vehicle asks for the first item (every second ``item_timeout_s``), the item the vehicle asked for last
-  until it asks for another one (or ACKs), and in a download MISSION_REQUEST_LIST and each
-  MISSION_REQUEST_INT. A vehicle ignores an item it did not ask for (PX4, MAVSDK), asks again (the
-  fake) or NACKs it with INVALID_SEQUENCE without ending the transfer (ArduPilot).
+* **Resends.** MISSION_COUNT goes out again every ``2 * item_timeout_s`` until the vehicle asks for the
+  first item. Each item the vehicle asks for is answered, and sent once more ``item_timeout_s`` later
+  unless the vehicle asked for another one meanwhile; once only, since MAVSDK restarts its re-request
+  timer on every item it receives, even one it did not ask for, so a steady stream would stall it. A
+  vehicle ignores an item it did not ask for (PX4, MAVSDK), asks again (the fake) or NACKs it with
+  INVALID_SEQUENCE without ending the transfer (ArduPilot). A download sends MISSION_REQUEST_LIST, then
+  each MISSION_REQUEST_INT, again every ``item_timeout_s`` until answered, and its closing ACK three times.
 * **Abandoned transfers.** A vehicle gives up an upload it hears nothing useful in for a while (MAVSDK
   after 5 requests 0.5 s apart, PX4 after 5 s with "Operation timeout", ArduPilot after 8 s with
   OPERATION_CANCELLED) and then stays silent. So after ``request_timeout_s`` without any message of the
@@ -133,7 +135,8 @@ def with_context(exc: TransferError, prefix: str = "", suffix: str = "") -> Tran
 
 
 def _failed(exc: TransferError, items_sent: int) -> TransferError:
-    """Mark an upload's error with how many distinct items the vehicle had asked for and been sent."""
+    """Mark an upload's error with how many distinct items the vehicle had asked for and been sent (in its
+    furthest attempt)."""
     exc.items_sent = items_sent  # type: ignore[attr-defined]
     return exc
 
@@ -223,6 +226,7 @@ class _Upload:
         self.restarts = 0
         self.last_error: Message | None = None  # the last generic ERROR ack, for the failure message
         self.busy: tuple[float, MissionAckError, str] | None = None  # since when, the answer, what to add
+        self.reached = 0  # the most distinct items the vehicle got in any attempt (what it may have written)
         self._new_attempt()
 
     # -------------------------------------------------------------------- state
@@ -293,7 +297,8 @@ class _Upload:
         if self.busy is not None:
             since, exc, why = self.busy
             if now - since >= policy.startup_wait_s:
-                raise _failed(with_context(exc, suffix="; " + why.format(wait=f"{policy.startup_wait_s:g} s")), 0)
+                raise _failed(with_context(exc, suffix="; " + why.format(wait=f"{policy.startup_wait_s:g} s")),
+                              self.reached)
         elif now - self.last_progress >= policy.give_up_after_s:
             raise self._stalled()
         silent = now - self.last_heard >= policy.request_timeout_s
@@ -308,8 +313,7 @@ class _Upload:
                      self.highest)
             self._probe()
         if now >= self.next_nudge:
-            # One more copy of each answer, then (mid-transfer) quiet: MAVSDK restarts its re-request
-            # timer on every item, even one it did not ask for, so a steady stream would stall it.
+            # One more copy of each answer (then quiet, for MAVSDK), but the last item until its ACK.
             self.next_nudge = now + policy.item_timeout_s if self.final else float("inf")
             if self.highest >= 0:
                 self.resends += 1
@@ -335,6 +339,7 @@ class _Upload:
         if seq not in self.sent or seq > self.highest:
             self.sent.add(seq)
             self.highest = max(self.highest, seq)
+            self.reached = max(self.reached, len(self.sent))
             self.last_progress = time.monotonic()
             if self.on_progress is not None:
                 self.on_progress(self.mission_type, len(self.sent), self.count)
@@ -362,7 +367,7 @@ class _Upload:
             self._busy(exc, "its mission store was still not ready after {wait} of retries (ArduPilot answers "
                             "so right after boot): wait and upload again")
             return None
-        raise _failed(exc, len(self.sent))
+        raise _failed(exc, self.reached)
 
     def _on_generic_error(self, msg: Message) -> str | None:
         """MAV_MISSION_ERROR: busy (PX4 with another transfer open), no transfer any more (after the
@@ -387,7 +392,7 @@ class _Upload:
         exc = timeout_error(self.conn, what, self.started, self.resends, self.mark)
         if self.last_error is not None:
             exc = TransferError(f"{exc}; its last answer was {describe_result(self.last_error.type)}")
-        return _failed(exc, len(self.sent))
+        return _failed(exc, self.reached)
 
     def _stalled(self) -> TransferError:
         if self.highest < 0:
