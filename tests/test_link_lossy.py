@@ -33,6 +33,7 @@ from uavgso.link.testing import free_udp_port, sample_fence, sample_mission  # n
 from uavgso.link.transfer import (MissionAckError, RetryPolicy, download, upload, upload_plan)  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType  # noqa: E402
+from uavgso.mission.planfile import read_plan  # noqa: E402
 from uavgso.mission.profiles import profile_for  # noqa: E402
 from uavgso.mission.source import load_mission_plan  # noqa: E402
 
@@ -117,16 +118,22 @@ def test_proxy_loses_the_given_fraction_each_way_as_its_seed_decides():
 # ------------------------------------------------------------------------------------------- through the proxy
 
 @pytest.mark.parametrize("flavour, seed", [("px4", 1), ("ardupilot", 2)])
-def test_cli_uploads_map1_through_30_percent_loss_each_way(capsys, flavour, seed):
+def test_cli_uploads_and_downloads_map1_through_30_percent_loss_each_way(capsys, tmp_path, flavour, seed):
     mission = str(ROOT / "missions" / "map1.yaml")
+    compiled = load_mission_plan(mission, autopilot=flavour)
     with FakeAutopilot(flavour) as vehicle:
         with LossyUdpProxy(vehicle.port, loss_up=0.3, loss_down=0.3, rng=np.random.default_rng(seed)) as proxy:
             code = main(["upload", mission, "--connection", proxy.gcs_address, "--autopilot", flavour])
             out, err = capsys.readouterr()
+            assert code == 0, err
+            assert "(verified)" in out and holds_plan(vehicle, compiled)
+            code = main(["download", "--connection", proxy.gcs_address, "-o", str(tmp_path / "back.plan")])
+            assert code == 0, capsys.readouterr().err
         assert proxy.stats.up_lost > 0 and proxy.stats.down_lost > 0
-        assert code == 0, err
-        assert "(verified)" in out
-        assert holds_plan(vehicle, load_mission_plan(mission, autopilot=flavour))
+    back = read_plan(tmp_path / "back.plan")
+    profile = profile_for(flavour)
+    assert diff_items(compiled.mission, back.mission, skip_home=profile.home_item_at_seq0, profile=profile) == []
+    assert diff_items(compiled.fence, back.fence, profile=profile) == []
 
 
 @pytest.fixture
