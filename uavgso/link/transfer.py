@@ -192,7 +192,7 @@ def _state_after_failure(conn: Connection, kind: MissionType, count: int, items_
     return MIXED if writes_as_it_goes else OLD
 
 
-def describe_holdings(holds: dict[MissionType, str]) -> str:
+def _describe_holdings(holds: dict[MissionType, str]) -> str:
     """``the vehicle now holds the new mission and its old fence: ...`` for an upload_plan error."""
     names = {MissionType.MISSION: "mission", MissionType.FENCE: "fence", MissionType.RALLY: "rally points"}
     parts = [_HOLDS_WORDS[state].format(name=names[kind]) for kind, state in holds.items()]
@@ -203,7 +203,7 @@ def describe_holdings(holds: dict[MissionType, str]) -> str:
 
 
 def _plan_error(exc: TransferError, prefix: str, holds: dict[MissionType, str]) -> TransferError:
-    new = with_context(exc, prefix=prefix, suffix=f"; {describe_holdings(holds)}")
+    new = with_context(exc, prefix=prefix, suffix=f"; {_describe_holdings(holds)}")
     new.vehicle_holds = dict(holds)  # type: ignore[attr-defined]
     return new
 
