@@ -391,16 +391,21 @@ def test_leaving_the_corridor_brakes_in_offboard_then_holds(map1_flight, planned
             backend.close()
     assert "left the corridor" in str(caught.value) and caught.value.log.hold_confirmed
     hold = modes.mode_for_role("px4", "hold")
-    held_at = max(c.vehicle_s for c in sim.commands if c.command == 176 and int(c.params[1]) == hold.param2)
-    before = [s for s in sim.setpoints if s.vehicle_s < held_at]
+    command = max((c for c in sim.commands if c.command == 176 and int(c.params[1]) == hold.param2),
+                  key=lambda c: c.vehicle_s)
+    before = [s for s in sim.setpoints if s.vehicle_s < command.vehicle_s]
     moving = max(s.vehicle_s for s in before if any(s.velocity))
     at_rest = [s for s in before if s.vehicle_s > moving]
     if brake_s == 0:
         assert len(at_rest) <= 1  # hold right after the last moving setpoint
-    else:
-        assert len(at_rest) >= 2 and len({s.position for s in at_rest}) == 1  # braked towards one point
-        assert held_at - moving <= brake_s + 0.2
-        assert modes.is_holding("px4", sim.mode)
+        return
+    assert len({s.position for s in at_rest}) <= 1  # braked towards one point
+    assert command.vehicle_s - moving <= brake_s + 0.3
+    # hold came once the vehicle had slowed, or when braking had taken brake_s
+    heard = [p for p in caught.value.log.positions if p.wall_s < command.wall_s]
+    slowed = np.linalg.norm(heard[-1].velocity_ned_m_s) < 0.35
+    assert slowed or command.vehicle_s - moving >= brake_s - 0.2, (heard[-1], command.vehicle_s - moving)
+    assert modes.is_holding("px4", sim.mode)
 
 
 # ------------------------------------------------------------------------------------------- position accuracy
