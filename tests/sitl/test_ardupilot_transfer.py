@@ -157,11 +157,14 @@ def test_cli_upload_of_the_bug_report_download_and_clear_on_serial1(ardupilot_si
     assert diff_items(compiled.mission, onboard.mission, skip_home=True, profile=ARDUPILOT) == []
     assert diff_items(compiled.fence, onboard.fence, profile=ARDUPILOT) == []
 
+    # ArduPilot refuses a NaN param4 in RTL (MAV_MISSION_INVALID_PARAM4, exit 4, when it was sent): now it is
+    # refused before the first byte goes out, and the vehicle keeps the mission it had
     bad = replace(compiled, mission=(*compiled.mission[:-1], replace(compiled.mission[-1], param4=NAN)))
     refused = uavgso_cli("upload", str(write_plan(bad, tmp_path / "nan-rtl.plan")), "--connection", link)
-    assert refused.returncode == 4
-    assert refused.stderr.strip().splitlines()[-1].startswith(
-        "uavgso: error: the vehicle refused the mission upload: MAV_MISSION_INVALID_PARAM4")
+    assert refused.returncode == 2, refused.stderr
+    assert refused.stderr.strip().splitlines()[-1].endswith("param4 is NaN, which MAVLink gives no meaning here")
+    with connect(link) as conn:
+        assert diff_items(compiled.mission, tuple(download(conn, 0)), skip_home=True, profile=ARDUPILOT) == []
 
     cleared = uavgso_cli("clear", "--connection", link)
     assert cleared.returncode == 0 and cleared.stdout.startswith("cleared mission, fence, rally on ardupilot system 1")

@@ -149,9 +149,11 @@ def test_cli_upload_download_clear_and_a_refusal(px4_sitl, first_requests, map1_
     assert diff_items(compiled.mission, onboard.mission, profile=PX4) == []
     assert diff_items(compiled.fence, onboard.fence, profile=PX4) == []
 
-    unknown = MissionItem(len(compiled.mission), 2, 999, param4=0.0)  # PX4 accepts NaN params, not this
-    bad = replace(compiled, mission=(*compiled.mission, unknown))
-    refused = uavgso_cli("upload", str(write_plan(bad, tmp_path / "cmd999.plan")), "--connection",
+    # MAV_CMD_DO_SET_RELAY: MAVLink defines it (so uavgso's own checks let it through), PX4's mission does not
+    # take it; a command MAVLink does not define (999) is now refused before anything is sent (exit 2)
+    unsupported = MissionItem(len(compiled.mission), 2, 181, param4=0.0)
+    bad = replace(compiled, mission=(*compiled.mission, unsupported))
+    refused = uavgso_cli("upload", str(write_plan(bad, tmp_path / "relay.plan")), "--connection",
                          px4_sitl.connection)
     assert refused.returncode == 4
     # (PX4's STATUSTEXT "IGN MISSION_ITEM: Invalid item" reaches a just-connected GCS only sometimes.)
