@@ -23,6 +23,7 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from ..errors import ConnectionTimeout, LinkError, UsageError
@@ -240,27 +241,11 @@ class MavsdkBackend:
             origin = GeoPoint(o.latitude_deg, o.longitude_deg, o.altitude_m)
         except TelemetryError as exc:
             log.warning("MAVSDK got no GPS_GLOBAL_ORIGIN: %s", exc)
-        fresh: list[tuple[GeoPoint, tuple[float, float, float]]] = []
-
-        def on_home(message: Any, _user_data: Any = None) -> None:
-            try:
-                f = json.loads(message.fields_json)
-                fresh.append((GeoPoint(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000.0),
-                              (float(f["x"]), float(f["y"]), float(f["z"]))))
-            except (ValueError, KeyError, TypeError) as exc:
-                log.warning("unreadable HOME_POSITION: %s", exc)
-
-        handle = self._direct.subscribe_message("HOME_POSITION", on_home)
-        try:
-            self._track(_DirectCommand("request HOME_POSITION", self._direct, (self._system_id(), 1), 512,
-                                       [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
-            deadline = time.monotonic() + timeout_s
-            while not fresh and time.monotonic() < deadline:
-                time.sleep(0.02)
-        finally:
-            self._direct.unsubscribe_message(handle)
-        if fresh:
-            return VehicleGeo(origin, *fresh[-1])
+        fresh = self._requested("HOME_POSITION", 242, lambda f: (
+            GeoPoint(f["latitude"] / 1e7, f["longitude"] / 1e7, f["altitude"] / 1000.0),
+            (float(f["x"]), float(f["y"]), float(f["z"]))), timeout_s)
+        if fresh is not None:
+            return VehicleGeo(origin, *fresh)
         h = self._telemetry.home()
         values = (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
         home = GeoPoint(*values) if all(math.isfinite(v) for v in values) else None
@@ -268,19 +253,24 @@ class MavsdkBackend:
 
     def position_accuracy(self, timeout_s: float) -> tuple[float, float] | None:
         """ESTIMATOR_STATUS asked for through MavlinkDirect (MAVSDK's telemetry does not carry it)."""
-        got: list[tuple[float, float]] = []
+        return self._requested("ESTIMATOR_STATUS", 230, lambda f: (float(f["pos_horiz_accuracy"]),
+                                                                   float(f["pos_vert_accuracy"])), timeout_s)
 
-        def on_status(message: Any, _user_data: Any = None) -> None:
+    def _requested(self, name: str, msg_id: int, parse: Callable[[dict[str, Any]], Any], timeout_s: float) -> Any:
+        """Message ``name`` asked for now (MAV_CMD_REQUEST_MESSAGE through MavlinkDirect), parsed from its
+        fields; None if none came within ``timeout_s``."""
+        got: list[Any] = []
+
+        def on_message(message: Any, _user_data: Any = None) -> None:
             try:
-                f = json.loads(message.fields_json)
-                got.append((float(f["pos_horiz_accuracy"]), float(f["pos_vert_accuracy"])))
+                got.append(parse(json.loads(message.fields_json)))
             except (ValueError, KeyError, TypeError) as exc:
-                log.warning("unreadable ESTIMATOR_STATUS: %s", exc)
+                log.warning("unreadable %s: %s", name, exc)
 
-        handle = self._direct.subscribe_message("ESTIMATOR_STATUS", on_status)
+        handle = self._direct.subscribe_message(name, on_message)
         try:
-            self._track(_DirectCommand("request ESTIMATOR_STATUS", self._direct, (self._system_id(), 1), 512,
-                                       [230.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+            self._track(_DirectCommand(f"request {name}", self._direct, (self._system_id(), 1), 512,
+                                       [float(msg_id), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
             deadline = time.monotonic() + timeout_s
             while not got and time.monotonic() < deadline:
                 time.sleep(0.02)
