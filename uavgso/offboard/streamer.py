@@ -467,8 +467,9 @@ class OffboardStreamer:
         if brake and in_offboard and keep is not None and self.options.brake_s > 0:
             try:
                 self._brake(flight, scheduler, keep)
-            except Exception as exc:  # noqa: BLE001 - the hold must follow whatever happens here
-                log.warning("braking in offboard failed: %s", exc)
+            except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - the hold must follow, even on Ctrl-C
+                log.warning("braking in offboard stopped: %r", exc)
+                urgent = True
         request = self._command_hold(urgent)
         retry_at = time.monotonic() + _HOLD_RETRY_S
         deadline = time.monotonic() + self.options.hold_timeout_s
