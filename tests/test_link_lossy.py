@@ -189,8 +189,11 @@ def test_mavsdk_abandons_an_upload_and_starts_over_on_our_mission_count(mavsdk_v
         with Connection(proxy.gcs_address, autopilot="px4", heartbeat_timeout_s=10) as link:
             report = upload(link, items, on_progress=cut_after_item_3)
     assert cut.is_set() and report.restarts == 1
-    assert ("TIMEOUT", [int(i.command) for i in items[:4]]) in received  # its own account of giving up
-    assert received[-1] == ("SUCCESS", [int(i.command) for i in items])
+    commands = [int(i.command) for i in items]
+    # its own account of giving up: with the items it had when the cut began (the 4th may have been on its way)
+    gave_up = [got for kind, got in received if kind == "TIMEOUT"]
+    assert gave_up and all(got in (commands[:3], commands[:4]) for got in gave_up), received
+    assert received[-1] == ("SUCCESS", commands)
 
 
 # ------------------------------------------------------------------------------------------- scripted vehicles

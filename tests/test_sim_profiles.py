@@ -72,7 +72,7 @@ def test_px4_sih_hovers_like_px4_sih_over_mavlink():
         assert command(conn, 176, *modes.flight_mode("px4", "OFFBOARD").set_mode_params(True)) == 0
         stream(20.0)  # take off and let the drift build up
         with conn.subscribe("LOCAL_POSITION_NED") as positions:
-            reported, truth = [], []
+            reported, truth, stamps = [], [], []
             until = sim.now_s() + 15.0
             while sim.now_s() < until:
                 setpoint()
@@ -80,6 +80,7 @@ def test_px4_sih_hovers_like_px4_sih_over_mavlink():
                 if msg is not None:
                     reported.append((msg.x, msg.y, msg.z))
                     truth.append(sim.true_position_ned)
+                    stamps.append(msg.time_boot_ms / 1000.0)
         with conn.subscribe("PARAM_VALUE") as values:
             conn.send("param_request_read", target_system=1, target_component=1, param_id=b"MPC_XY_VEL_MAX",
                       param_index=-1)
@@ -87,7 +88,9 @@ def test_px4_sih_hovers_like_px4_sih_over_mavlink():
     assert sim.mode == "OFFBOARD"
     wander = np.linalg.norm(np.array(reported) - target, axis=1)
     assert 0.1 < wander.max() < 1.5, wander.max()  # the ideal vehicle: below a centimetre
-    assert np.abs(np.diff(wander)).max() < 0.1  # it drifts, it does not jump
+    # it drifts, it does not jump (per vehicle second: a loaded test machine can miss samples in between)
+    rate = np.abs(np.diff(wander)) / np.maximum(np.diff(stamps), 1.0 / 30.0)
+    assert rate.max() < 1.0, rate.max()  # 0.16 m/s typically; a 0.1 m jump in one sample is 3 m/s
     off_truth = np.linalg.norm(np.array(reported) - np.array(truth), axis=1)
     assert off_truth.max() > 0.05  # the estimate is not the truth
     assert value is not None and value.param_value == 12.0
