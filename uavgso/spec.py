@@ -2,7 +2,8 @@
 
 A mission file describes the world in a local ENU frame (metres, z = height above ``home``), the query
 (start, goal), the cost weights, the planner and its parameters, the vehicle limits and how the plan
-compiles to a MAVLink mission. Unknown keys are errors, so typos never pass silently.
+compiles to a MAVLink mission. Unknown keys are errors, so typos never pass silently, and so are
+infinite or NaN numbers (``.inf``, ``.nan``): no key means anything by them.
 """
 
 from __future__ import annotations
@@ -15,13 +16,19 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import MissionFileError
+from .files import read_text_file
+
+#: No multicopter accelerates harder (100 g); the trajectory's timing overflows far beyond it (1e30).
+MAX_ACCEL_M_S2 = 1000.0
+#: Likewise for jerk (the time law's cube roots lose all precision far beyond it).
+MAX_JERK_M_S3 = 100000.0
 
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Home(_Model):
@@ -122,7 +129,7 @@ class CostSpec(_Model):
 class PlannerSpec(BaseModel):
     """Planner choice and budget; any further key is a parameter of that planner, checked by it."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
     algorithm: str = "mgso"
     population: int = Field(default=25, ge=1)
@@ -141,10 +148,10 @@ class VehicleSpec(_Model):
 
     cruise_speed_m_s: float = Field(default=2.0, gt=0)
     max_speed_m_s: float = Field(default=3.0, gt=0)
-    max_accel_m_s2: float = Field(default=2.0, gt=0)
-    max_jerk_m_s3: float = Field(default=4.0, gt=0, allow_inf_nan=False)
-    max_climb_m_s: float = Field(default=3.0, gt=0, allow_inf_nan=False)
-    max_descent_m_s: float = Field(default=1.5, gt=0, allow_inf_nan=False)
+    max_accel_m_s2: float = Field(default=2.0, gt=0, le=MAX_ACCEL_M_S2)
+    max_jerk_m_s3: float = Field(default=4.0, gt=0, le=MAX_JERK_M_S3)
+    max_climb_m_s: float = Field(default=3.0, gt=0)
+    max_descent_m_s: float = Field(default=1.5, gt=0)
     acceptance_radius_m: float = Field(default=0.5, gt=0)
 
     @model_validator(mode="after")
@@ -240,16 +247,15 @@ def parse_mission(data: Any, source: str = "<mission>") -> MissionSpec:
 def load_mission(path: str | Path) -> MissionSpec:
     """Read and validate a mission YAML file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise MissionFileError(f"{path}: cannot read mission file ({exc.strerror or exc})") from None
+    text = read_text_file(path, "mission file")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise MissionFileError(f"{path}: not valid YAML{where}") from None
+    except RecursionError:
+        raise MissionFileError(f"{path}: not a mission file (YAML nested too deeply to read)") from None
     return parse_mission(data, str(path))
 
 

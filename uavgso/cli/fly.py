@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from ..errors import Terminated, UsageError, interrupted_exit_code
 from ..spec import TRAJECTORY_MODES
+from . import argtypes
 from .link_cmds import CONNECTION_HELP
 from .plan import add_planner_options, planner_overrides
 from .status_line import StatusLine
@@ -91,15 +92,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                                        "instead of planning again")
     add_planner_options(p)
     p.add_argument("--connection", required=True, metavar="CONN", help=CONNECTION_HELP)
-    p.add_argument("--baud", type=int, metavar="N", help="serial baud rate (for a device path)")
+    p.add_argument("--baud", type=argtypes.count, metavar="N", help="serial baud rate (for a device path)")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                    help="how to talk to the vehicle (default pymavlink)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="the autopilot's kind (default: detected)")
-    p.add_argument("--rate-hz", type=float, default=20.0, metavar="HZ",
+    p.add_argument("--rate-hz", type=argtypes.positive, default=20.0, metavar="HZ",
                    help="setpoints per second of vehicle time (default 20; PX4 needs > 2)")
     p.add_argument("--arm", action="store_true", help="arm and take off to the start's height first (offboard; "
                                                       "--mode auto always arms and takes off with the mission)")
-    p.add_argument("--takeoff-m", type=float, metavar="M",
+    p.add_argument("--takeoff-m", type=argtypes.positive, metavar="M",
                    help="with --arm: take off to this height above home (default: the start's height, at least "
                         "1 m); the lead-in then flies to the start")
     p.add_argument("--trajectory", choices=TRAJECTORY_MODES, metavar="|".join(TRAJECTORY_MODES),
@@ -110,27 +111,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "paper's quintic, stopping at every waypoint, exactly on the straight legs")
     p.add_argument("--accel", action=argparse.BooleanOptionalAction, default=True,
                    help="send acceleration feed-forward too (default; --no-accel: position and velocity only)")
-    p.add_argument("--corridor-m", type=float, metavar="M",
+    p.add_argument("--corridor-m", type=argtypes.non_negative, metavar="M",
                    help="hold and fail (exit 7) when the vehicle strays farther than this from the planned path "
                         "(default: the mission's flight.corridor_m, else its safety_margin_m)")
-    p.add_argument("--correction-gain", type=float, default=0.6, metavar="G",
+    p.add_argument("--correction-gain", type=argtypes.non_negative, default=0.6, metavar="G",
                    help="integral gain (1/s) of the correction that removes the vehicle's slow offset from the "
                         "trajectory (default 0.6; 0 turns it off)")
+    p.add_argument("--correction-p", type=argtypes.non_negative, default=0.0, metavar="K",
+                   help="proportional gain of that correction on the vehicle's current error across the path "
+                        "(default 0: off; it adds to the autopilot's own position gain)")
     p.add_argument("--yaw", default="path", metavar="path|DEG",
                    help="yaw along the path (default) or fixed, in degrees from north (clockwise); --mode auto "
                         "always flies a fixed heading (DEG, north for 'path')")
     p.add_argument("--origin", choices=("auto", "global", "here", "identity"), default="auto",
                    help="how the plan's home maps to the vehicle's local frame: auto (GPS_GLOBAL_ORIGIN and the "
-                        "ground under the vehicle, or HOME_POSITION when it is already flying; else here), global (those, or fail), here (the vehicle stands below the "
-                        "plan's start), identity (its local origin is the plan's home)")
-    p.add_argument("--speedup", type=float, default=1.0, metavar="K",
+                        "ground under the vehicle, or its home when it is already armed; without a global origin, "
+                        "HOME_POSITION's geodetic and local positions when armed, else here), global (the global "
+                        "origin, or fail), here (the vehicle stands, or flies, above the plan's start; when armed "
+                        "its ground is its HOME_POSITION's local height), identity (its local origin is the "
+                        "plan's home)")
+    p.add_argument("--speedup", type=argtypes.positive, default=1.0, metavar="K",
                    help="the vehicle's clock runs K times faster than wall time (a simulation's --speedup; "
                         "default 1, as for real vehicles and SITL)")
-    p.add_argument("--timeout-s", type=float, default=10.0, metavar="S",
+    p.add_argument("--timeout-s", type=argtypes.positive, default=10.0, metavar="S",
                    help="how long to wait for the vehicle's heartbeat (default 10)")
-    p.add_argument("--link-timeout-s", type=float, default=1.5, metavar="S",
+    p.add_argument("--link-timeout-s", type=argtypes.positive, default=1.5, metavar="S",
                    help="abort (hold) after this long without heartbeat or position (default 1.5)")
-    p.add_argument("--max-lead-in-m", type=float, default=10.0, metavar="M",
+    p.add_argument("--max-lead-in-m", type=argtypes.non_negative, default=10.0, metavar="M",
                    help="longest lead-in from the vehicle to the plan's start (default 10)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (pymavlink backend)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
@@ -219,11 +226,13 @@ def flight_options(args: argparse.Namespace, acceptance_radius_m: float) -> Any:
     from ..offboard.correction import CorrectionOptions
     from ..trajectory import ALIASES
 
-    if not (args.correction_gain >= 0 and math.isfinite(args.correction_gain)):
-        raise UsageError(f"--correction-gain must be a finite number >= 0, got {args.correction_gain:g}")
+    for flag, value in (("--correction-gain", args.correction_gain), ("--correction-p", args.correction_p)):
+        if not (value >= 0 and math.isfinite(value)):
+            raise UsageError(f"{flag} must be a finite number >= 0, got {value:g}")
     stream = stream_options(args.rate_hz, args.speedup, acceptance_radius_m=acceptance_radius_m,
                             link_timeout_s=args.link_timeout_s,
-                            correction=CorrectionOptions(gain_per_s=args.correction_gain))
+                            correction=CorrectionOptions(gain_per_s=args.correction_gain,
+                                                     proportional=args.correction_p))
     return FlightOptions(stream=stream, arm=args.arm, yaw=yaw, acceleration=args.accel, origin=args.origin,
                          max_lead_in_m=args.max_lead_in_m, corridor_m=args.corridor_m, takeoff_height_m=args.takeoff_m,
                          trajectory_mode=ALIASES.get(args.trajectory, args.trajectory))
@@ -281,8 +290,11 @@ def run_fly(args: argparse.Namespace) -> int:
             report = flight.run()
         except KeyboardInterrupt as exc:
             progress.done()
-            print(f"uavgso: {_stopped_by(exc)}: the vehicle was commanded to hold and the setpoint stream stopped",
-                  file=sys.stderr)
+            ending = {True: "the vehicle was commanded to hold and the setpoint stream stopped",
+                      False: "hold was commanded but not confirmed and the setpoint stream stopped, so the "
+                             "vehicle's own failsafe takes over",
+                      None: "the vehicle was not armed"}[flight.hold_confirmed]
+            print(f"uavgso: {_stopped_by(exc)}: {ending}", file=sys.stderr)
             return interrupted_exit_code(exc)
         finally:
             progress.done()
@@ -345,9 +357,12 @@ def run_fly_auto(args: argparse.Namespace) -> int:
             raise
         except KeyboardInterrupt as exc:
             status.clear()
+            ending = "the vehicle was not armed"
             if backend.status().armed:
-                backend.hold(urgent=True).wait(1.0)
-            print(f"uavgso: {_stopped_by(exc)}: the vehicle was commanded to hold", file=sys.stderr)
+                held = backend.hold(urgent=True).wait(1.0)
+                ending = ("the vehicle was commanded to hold" if held else
+                          "hold was commanded but not confirmed: the vehicle may still fly its mission")
+            print(f"uavgso: {_stopped_by(exc)}: {ending}", file=sys.stderr)
             return interrupted_exit_code(exc)
         finally:
             status.clear()

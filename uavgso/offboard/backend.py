@@ -47,10 +47,12 @@ class VehicleStatus:
 
 @dataclass(frozen=True, slots=True)
 class VehicleGeo:
-    """The vehicle's local origin (GPS_GLOBAL_ORIGIN) and home (HOME_POSITION), AMSL altitudes; None if unknown."""
+    """The vehicle's local origin (GPS_GLOBAL_ORIGIN) and home (HOME_POSITION), AMSL altitudes, and home in
+    the vehicle's local NED frame (HOME_POSITION x, y, z); None if unknown."""
 
     origin: GeoPoint | None
     home: GeoPoint | None
+    home_local_ned: tuple[float, float, float] | None = None
 
 
 class PendingCommand:
@@ -108,6 +110,11 @@ class OffboardBackend(Protocol):
         ...
 
     def geo(self, timeout_s: float) -> VehicleGeo: ...
+
+    def position_accuracy(self, timeout_s: float) -> tuple[float, float] | None:
+        """The estimator's own statement of its position accuracy, (horizontal, vertical) metres
+        (ESTIMATOR_STATUS pos_horiz/vert_accuracy, asked for now), or None if it sends none (ArduPilot)."""
+        ...
 
     def read_params(self, names: list[str], timeout_s: float = 3.0) -> dict[str, float]:
         """The named float parameters the vehicle has (missing ones left out)."""
