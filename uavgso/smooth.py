@@ -113,7 +113,10 @@ def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s
     A corner that leaves room for so tight a rounding only that the vehicle crawls round it (below
     _REST_BELOW of the travel speed) is tried at rest too: stopping there and turning on the spot can be
     faster, and the faster of the two is kept."""
-    cruise = min(float(speed_m_s), vehicle.max_speed_m_s) * _MARGIN
+    # no motion along the path from rest to rest gets faster than sqrt(max_accel * length): a higher travel
+    # speed would only widen the corners' reach beyond the path (and overflow for absurd speeds)
+    length = float(np.sum(np.linalg.norm(np.diff(wp, axis=0), axis=1)))
+    cruise = min(float(speed_m_s), vehicle.max_speed_m_s, math.sqrt(vehicle.max_accel_m_s2 * length)) * _MARGIN
     fit = _Fitting(wp, world, vehicle, cruise, repair, sample_spacing_m, sample_rate_hz)
     rest = np.zeros(len(wp), dtype=bool)
     rest[[0, -1]] = True
