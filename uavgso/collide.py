@@ -3,7 +3,9 @@
 ``World.segments_free`` is the reference (numpy, one obstacle at a time over a batch of segments); the
 any-angle search and the path shortening test one segment at a time, millions of times, so they use these
 numba kernels instead. They repeat the reference's arithmetic (closed sets grown by ``EPS``, the slab method
-for boxes, the z-slab clip and the 2-D distance to the axis for cylinders). Every obstacle is grown, and the
+for boxes, the z-slab clip and the 2-D distance to the axis for cylinders; for prisms the z-slab clip, then
+the clipped segment's start inside the footprint (even-odd rule over every ring) or within ``EPS`` of one of
+its edges). Every obstacle is grown, and the
 bounds' tolerance shrunk, by a further ``PAD_M`` (a nanometre), so that a segment these kernels call free is
 free by the reference too, whatever the rounding of either (the searches drive vertices to within rounding
 distance of a surface). Results the flight depends on are certified again with the reference.
@@ -29,7 +31,7 @@ IntArray = NDArray[np.int64]
 
 PAD_M = 1e-9  # obstacles grow, and the bounds' tolerance shrinks, by this much beyond EPS
 _TOL = EPS + PAD_M
-BOX, CYLINDER = 0, 1
+BOX, CYLINDER, PRISM = 0, 1, 2
 _BINS_PER_AXIS = 32  # along the map's longest axis
 _BIN_PAD = 1e-6  # obstacles are listed in every bin within this fraction of a bin of their bounding box
 
@@ -38,10 +40,11 @@ _BIN_PAD = 1e-6  # obstacles are listed in every bin within this fraction of a b
 class Obstacles:
     """A World's inflated obstacles as flat arrays for the kernels; ``kernel`` is what the kernels take.
 
-    ``kind[k]`` is BOX or CYLINDER; ``shape[k]`` holds (lo xyz, hi xyz) for a box and (cx, cy, r, z0, z1, 0)
-    for a cylinder; ``aabb[k]`` its padded bounding box; ``bounds`` (lo xyz, hi xyz) the map's bounds;
-    ``bin_start``/``bin_items`` list the obstacles of each bin (CSR); ``stamp``/``query`` are scratch that
-    keeps a query from testing an obstacle twice.
+    ``kind[k]`` is BOX, CYLINDER or PRISM; ``shape[k]`` holds (lo xyz, hi xyz) for a box, (cx, cy, r, z0, z1,
+    0) for a cylinder and (z0, z1, 0, 0, 0, 0) for a prism, whose ring edges (x0, y0, x1, y1) are rows
+    ``edge_start[k]`` to ``edge_start[k + 1]`` of ``edges``; ``aabb[k]`` its padded bounding box; ``bounds``
+    (lo xyz, hi xyz) the map's bounds; ``bin_start``/``bin_items`` list the obstacles of each bin (CSR);
+    ``stamp``/``query`` are scratch that keeps a query from testing an obstacle twice.
     """
 
     kind: IntArray
@@ -54,11 +57,21 @@ class Obstacles:
     bin_items: IntArray
     stamp: IntArray
     query: IntArray
+    edges: FloatArray
+    edge_start: IntArray
 
     @classmethod
     def from_world(cls, world: World, *, raw: bool = False) -> "Obstacles":
-        """The world's inflated obstacles (``raw``: its obstacles as given, for clearances)."""
-        kind, shape, aabb = [], [], []
+        """The world's inflated obstacles (``raw``: its obstacles as given, for clearances). Built once per
+        world and kind, and kept with the (frozen) world: a site's thousand prisms take a while to list."""
+        cache = world.__dict__.setdefault("_compiled_obstacles", {})
+        if raw not in cache:
+            cache[raw] = cls._build(world, raw)
+        return cache[raw]
+
+    @classmethod
+    def _build(cls, world: World, raw: bool) -> "Obstacles":
+        kind, shape, aabb, edges = [], [], [], [np.zeros((0, 4))]
         for s in (world.solids if raw else world.inflated):
             if isinstance(s, Box):
                 kind.append(BOX)
@@ -66,8 +79,14 @@ class Obstacles:
             elif isinstance(s, Cylinder):
                 kind.append(CYLINDER)
                 shape.append([s.cx, s.cy, s.r, s.z0, s.z1, 0.0])
-            else:  # pragma: no cover - World only holds boxes and cylinders
+            elif hasattr(s, "edges"):  # a uavgso.sites.prisms.Prism
+                kind.append(PRISM)
+                shape.append([s.z0, s.z1, 0.0, 0.0, 0.0, 0.0])
+                edges.append(s.edges())
+            else:  # pragma: no cover - World only holds boxes, cylinders and prisms
                 raise TypeError(f"unknown solid {s!r}")
+            if kind[-1] != PRISM:
+                edges.append(np.zeros((0, 4)))
             pad = _TOL + PAD_M
             aabb.append(np.concatenate([np.asarray(s.lo, float) - pad, np.asarray(s.hi, float) + pad]))
         box = np.array(aabb, float).reshape(-1, 6)
@@ -76,26 +95,22 @@ class Obstacles:
         bin_shape = np.maximum(np.ceil((hi - lo) / size - 1e-9).astype(np.int64), 1)
         first = np.clip(np.floor((box[:, :3] - lo) / size - _BIN_PAD).astype(np.int64), 0, bin_shape - 1)
         last = np.clip(np.floor((box[:, 3:] - lo) / size + _BIN_PAD).astype(np.int64), 0, bin_shape - 1)
-        pairs = [np.zeros((0, 2), np.int64)]
-        for k in range(len(box)):
-            cells = np.stack(np.meshgrid(*(np.arange(first[k, a], last[k, a] + 1) for a in range(3)),
-                                         indexing="ij"), axis=-1).reshape(-1, 3)
-            flat = (cells[:, 0] * bin_shape[1] + cells[:, 1]) * bin_shape[2] + cells[:, 2]
-            pairs.append(np.column_stack([flat, np.full(len(flat), k)]))
-        pairs = np.concatenate(pairs)
+        pairs = _bin_pairs(first, last, bin_shape)
         pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
         counts = np.bincount(pairs[:, 0], minlength=int(np.prod(bin_shape)))
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         items = pairs[:, 1].astype(np.int64)
+        edge_start = np.concatenate([[0], np.cumsum([len(e) for e in edges[1:]])]).astype(np.int64)
         return cls(np.array(kind, np.int64), np.array(shape, float).reshape(-1, 6), box,
                    np.concatenate([lo, hi]).astype(float), size, bin_shape, start, items,
-                   np.zeros(len(box), np.int64), np.zeros(1, np.int64))
+                   np.zeros(len(box), np.int64), np.zeros(1, np.int64),
+                   np.ascontiguousarray(np.concatenate(edges), float), edge_start)
 
     @property
     def kernel(self) -> tuple:
         """The argument every kernel takes (a tuple numba passes as one value)."""
         return (self.kind, self.shape, self.aabb, self.bounds, self.bin_size, self.bin_shape, self.bin_start,
-                self.bin_items, self.stamp, self.query)
+                self.bin_items, self.stamp, self.query, self.edges, self.edge_start)
 
     def segments_free(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
         """The kernels' answer for a batch of segments (the same contract as ``World.segments_free``)."""
@@ -105,11 +120,28 @@ class Obstacles:
 
     def distance(self, p: FloatArray) -> FloatArray:
         """Distance from each point to the nearest obstacle (``World.clearance`` for raw obstacles)."""
-        return min_distance(np.ascontiguousarray(np.atleast_2d(p), float), self.kind, self.shape)
+        return min_distance(np.ascontiguousarray(np.atleast_2d(p), float), self.kernel)
+
+    def points_free(self, p: FloatArray) -> NDArray[np.bool_]:
+        """The kernels' answer for points (the contract of ``World.points_free``)."""
+        return batch_points_free(np.ascontiguousarray(np.atleast_2d(p), float), self.kernel)
+
+
+def _bin_pairs(first: IntArray, last: IntArray, bin_shape: IntArray) -> IntArray:
+    """(flat bin, obstacle) for every bin of every obstacle's range [first, last] (inclusive, per axis)."""
+    span = last - first + 1
+    count = np.prod(span, axis=1)
+    k = np.repeat(np.arange(len(first)), count)
+    local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    sy, sz = span[k, 1], span[k, 2]
+    cx = first[k, 0] + local // (sy * sz)
+    cy = first[k, 1] + (local // sz) % sy
+    cz = first[k, 2] + local % sz
+    return np.column_stack([(cx * bin_shape[1] + cy) * bin_shape[2] + cz, k]).astype(np.int64)
 
 
 @njit(cache=True, inline="always")
-def _in_bounds(x, y, z, bounds):
+def in_bounds(x, y, z, bounds):
     tol = EPS - PAD_M
     return (bounds[0] - tol <= x <= bounds[3] + tol and bounds[1] - tol <= y <= bounds[4] + tol
             and bounds[2] - tol <= z <= bounds[5] + tol)
@@ -160,6 +192,87 @@ def _cylinder_hit(a, d, s):
     return math.sqrt(qx * qx + qy * qy) <= r + _TOL
 
 
+@njit(cache=True, inline="always")
+def _point_segment(px, py, x0, y0, x1, y1):
+    """Distance from (px, py) to the segment (x0, y0)-(x1, y1)."""
+    ex, ey = x1 - x0, y1 - y0
+    dd = ex * ex + ey * ey
+    t = ((px - x0) * ex + (py - y0) * ey) / dd if dd > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    qx, qy = x0 + t * ex - px, y0 + t * ey - py
+    return math.sqrt(qx * qx + qy * qy)
+
+
+@njit(cache=True, inline="always")
+def _side(ax, ay, bx, by, px, py):
+    return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+
+
+@njit(cache=True)
+def _segments_near(ax, ay, bx, by, cx, cy, dx, dy, tol):
+    """Whether the 2-D segments a-b and c-d cross or come within ``tol`` of each other."""
+    s1, s2 = _side(cx, cy, dx, dy, ax, ay), _side(cx, cy, dx, dy, bx, by)
+    s3, s4 = _side(ax, ay, bx, by, cx, cy), _side(ax, ay, bx, by, dx, dy)
+    if ((s1 > 0 > s2) or (s1 < 0 < s2)) and ((s3 > 0 > s4) or (s3 < 0 < s4)):
+        return True
+    return (_point_segment(ax, ay, cx, cy, dx, dy) <= tol or _point_segment(bx, by, cx, cy, dx, dy) <= tol
+            or _point_segment(cx, cy, ax, ay, bx, by) <= tol or _point_segment(dx, dy, ax, ay, bx, by) <= tol)
+
+
+@njit(cache=True)
+def _inside_rings(x, y, edges, e0, e1):
+    """Even-odd rule over the ring edges e0..e1: whether (x, y) is inside the footprint (holes excluded)."""
+    inside = False
+    for i in range(e0, e1):
+        x0, y0, x1, y1 = edges[i, 0], edges[i, 1], edges[i, 2], edges[i, 3]
+        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+            inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def footprint_distance(x, y, edges, e0, e1):
+    """2-D distance from (x, y) to the footprint (0 inside)."""
+    if _inside_rings(x, y, edges, e0, e1):
+        return 0.0
+    best = np.inf
+    for i in range(e0, e1):
+        best = min(best, _point_segment(x, y, edges[i, 0], edges[i, 1], edges[i, 2], edges[i, 3]))
+    return best
+
+
+@njit(cache=True)
+def _prism_hit(a, d, s, box, edges, e0, e1):
+    lo, hi = s[0] - _TOL, s[1] + _TOL
+    dz = d[2]
+    if abs(dz) < 1e-15:
+        if a[2] < lo or a[2] > hi:
+            return False
+        t0, t1 = 0.0, 1.0
+    else:
+        ta = (lo - a[2]) / dz
+        tb = (hi - a[2]) / dz
+        t0 = max(0.0, min(ta, tb))
+        t1 = min(1.0, max(ta, tb))
+        if t0 > t1:
+            return False
+    p0x, p0y = a[0] + t0 * d[0], a[1] + t0 * d[1]
+    p1x, p1y = a[0] + t1 * d[0], a[1] + t1 * d[1]
+    x0, x1 = min(p0x, p1x) - _TOL, max(p0x, p1x) + _TOL
+    y0, y1 = min(p0y, p1y) - _TOL, max(p0y, p1y) + _TOL
+    if x1 < box[0] or x0 > box[3] or y1 < box[1] or y0 > box[4]:
+        return False  # the part within the z range passes beside the footprint's box
+    if _inside_rings(p0x, p0y, edges, e0, e1):
+        return True
+    for i in range(e0, e1):
+        ex0, ey0, ex1, ey1 = edges[i, 0], edges[i, 1], edges[i, 2], edges[i, 3]
+        if max(ex0, ex1) < x0 or min(ex0, ex1) > x1 or max(ey0, ey1) < y0 or min(ey0, ey1) > y1:
+            continue  # the edge's box is farther than the tolerance from the segment's
+        if _segments_near(p0x, p0y, p1x, p1y, ex0, ey0, ex1, ey1, _TOL):
+            return True
+    return False
+
+
 @njit(cache=True)
 def _bin_hits(b, a, d, box_lo, box_hi, geo, qid):
     """Whether a listed obstacle of bin ``b`` not yet tested in query ``qid`` touches the segment."""
@@ -177,7 +290,10 @@ def _bin_hits(b, a, d, box_lo, box_hi, geo, qid):
         if kind[k] == BOX:
             if _box_hit(a, d, shape[k]):
                 return True
-        elif _cylinder_hit(a, d, shape[k]):
+        elif kind[k] == CYLINDER:
+            if _cylinder_hit(a, d, shape[k]):
+                return True
+        elif _prism_hit(a, d, shape[k], box, geo[10], geo[11][k], geo[11][k + 1]):
             return True
     return False
 
@@ -186,7 +302,7 @@ def _bin_hits(b, a, d, box_lo, box_hi, geo, qid):
 def segment_free(ax, ay, az, bx, by, bz, geo):
     """Whether the closed segment a-b stays in the bounds and touches no inflated obstacle."""
     bounds, size, nb = geo[3], geo[4], geo[5]
-    if not (_in_bounds(ax, ay, az, bounds) and _in_bounds(bx, by, bz, bounds)):
+    if not (in_bounds(ax, ay, az, bounds) and in_bounds(bx, by, bz, bounds)):
         return False
     if len(geo[0]) == 0:
         return True
@@ -243,23 +359,105 @@ def batch_free(a, b, geo):
 
 
 @njit(cache=True)
-def min_distance(p, kind, shape):
-    """Per point, the Euclidean distance to the nearest obstacle (0 inside; inf without obstacles)."""
+def _obstacle_distance(k, x, y, z, geo):
+    """Euclidean distance from the point to obstacle k (0 inside)."""
+    kind, s, edges, edge_start = geo[0], geo[1][k], geo[10], geo[11]
+    if kind[k] == BOX:
+        dx = max(s[0] - x, x - s[3], 0.0)
+        dy = max(s[1] - y, y - s[4], 0.0)
+        dz = max(s[2] - z, z - s[5], 0.0)
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
+    if kind[k] == CYLINDER:
+        dr = max(math.hypot(x - s[0], y - s[1]) - s[2], 0.0)
+        dz = max(s[3] - z, z - s[4], 0.0)
+        return math.hypot(dr, dz)
+    dr = footprint_distance(x, y, edges, edge_start[k], edge_start[k + 1])
+    dz = max(s[0] - z, z - s[1], 0.0)
+    return math.hypot(dr, dz)
+
+
+@njit(cache=True, inline="always")
+def _box_distance2(box, x, y, z):
+    bx = max(box[0] - x, x - box[3], 0.0)
+    by = max(box[1] - y, y - box[4], 0.0)
+    bz = max(box[2] - z, z - box[5], 0.0)
+    return bx * bx + by * by + bz * bz
+
+
+@njit(cache=True)
+def min_distance(p, geo):
+    """Per point, the Euclidean distance to the nearest obstacle (0 inside; inf without obstacles).
+
+    First the obstacles listed in the 27 bins around the point's: every other obstacle lies beyond the faces
+    of those bins (on a side where they reach the map's edge, the edge bins list whatever lies beyond), so a
+    distance no larger than the nearest such face is the answer; else every obstacle is tried. An obstacle
+    whose padded bounding box is no nearer than the best so far is skipped (it cannot be nearer)."""
+    aabb, bounds, size, nb, start, items, stamp, query = geo[2], geo[3], geo[4], geo[5], geo[6], geo[7], \
+        geo[8], geo[9]
+    n = len(geo[0])
     out = np.full(len(p), np.inf)
+    c = np.empty(3, np.int64)
     for i in range(len(p)):
         x, y, z = p[i, 0], p[i, 1], p[i, 2]
         best = np.inf
-        for k in range(len(kind)):
-            s = shape[k]
-            if kind[k] == BOX:
-                dx = max(s[0] - x, x - s[3], 0.0)
-                dy = max(s[1] - y, y - s[4], 0.0)
-                dz = max(s[2] - z, z - s[5], 0.0)
-                d = math.sqrt(dx * dx + dy * dy + dz * dz)
-            else:
-                dr = max(math.hypot(x - s[0], y - s[1]) - s[2], 0.0)
-                dz = max(s[3] - z, z - s[4], 0.0)
-                d = math.hypot(dr, dz)
-            best = min(best, d)
+        reach = np.inf
+        for ax in range(3):
+            c[ax] = min(max(int(math.floor((p[i, ax] - bounds[ax]) / size)), 0), nb[ax] - 1)
+            if c[ax] > 0:
+                reach = min(reach, p[i, ax] - (bounds[ax] + (c[ax] - 1) * size))
+            if c[ax] < nb[ax] - 1:
+                reach = min(reach, bounds[ax] + (c[ax] + 2) * size - p[i, ax])
+        query[0] += 1
+        qid = query[0]
+        for bx in range(max(c[0] - 1, 0), min(c[0] + 2, nb[0])):
+            for by in range(max(c[1] - 1, 0), min(c[1] + 2, nb[1])):
+                for bz in range(max(c[2] - 1, 0), min(c[2] + 2, nb[2])):
+                    b = (bx * nb[1] + by) * nb[2] + bz
+                    for j in range(start[b], start[b + 1]):
+                        k = items[j]
+                        if stamp[k] == qid:
+                            continue
+                        stamp[k] = qid
+                        if _box_distance2(aabb[k], x, y, z) < best * best:
+                            best = min(best, _obstacle_distance(k, x, y, z, geo))
+        if not best <= reach:
+            for k in range(n):
+                if _box_distance2(aabb[k], x, y, z) < best * best:
+                    best = min(best, _obstacle_distance(k, x, y, z, geo))
         out[i] = best
+    return out
+
+
+@njit(cache=True)
+def point_free(x, y, z, geo):
+    """Whether the point is in the bounds and outside every obstacle (grown by the kernels' tolerance)."""
+    bounds, size, nb = geo[3], geo[4], geo[5]
+    if not in_bounds(x, y, z, bounds):
+        return False
+    kind, shape, aabb, start, items, edges, edge_start = geo[0], geo[1], geo[2], geo[6], geo[7], geo[10], geo[11]
+    cx = min(max(int(math.floor((x - bounds[0]) / size)), 0), nb[0] - 1)
+    cy = min(max(int(math.floor((y - bounds[1]) / size)), 0), nb[1] - 1)
+    cz = min(max(int(math.floor((z - bounds[2]) / size)), 0), nb[2] - 1)
+    b = (cx * nb[1] + cy) * nb[2] + cz
+    for j in range(start[b], start[b + 1]):
+        k = items[j]
+        box = aabb[k]
+        if x < box[0] or x > box[3] or y < box[1] or y > box[4] or z < box[2] or z > box[5]:
+            continue
+        s = shape[k]
+        if kind[k] == BOX:
+            return False  # inside the padded box is inside the grown box
+        if kind[k] == CYLINDER:
+            if math.hypot(x - s[0], y - s[1]) <= s[2] + _TOL:
+                return False
+        elif footprint_distance(x, y, edges, edge_start[k], edge_start[k + 1]) <= _TOL:
+            return False
+    return True
+
+
+@njit(cache=True)
+def batch_points_free(p, geo):
+    out = np.empty(len(p), np.bool_)
+    for i in range(len(p)):
+        out[i] = point_free(p[i, 0], p[i, 1], p[i, 2], geo)
     return out

@@ -66,11 +66,10 @@ class FlightPath:
                 "elapsed_s": self.elapsed_s}
 
 
-def _fitting(world: World, problem: PlanningProblem, standoff_m: float) -> float:
-    """A standoff shrunk so that the start and the goal stay outside the grown obstacles."""
+def fitting_standoff(world: World, ends: FloatArray, standoff_m: float) -> float:
+    """A standoff shrunk so that the points ``ends`` (the start and the goal) stay outside the grown obstacles."""
     if standoff_m <= 0 or not world.inflated:
         return 0.0
-    ends = np.vstack([problem.start, problem.goal])
     room = np.min([s.distance(ends) for s in world.inflated])
     return float(min(standoff_m, 0.5 * room))
 
@@ -115,7 +114,8 @@ def flight_path(spec: MissionSpec, problem: PlanningProblem, result: PlanResult,
     # rounded to micrometres, as in JSON, stay free), else none
     standoff = spec.flight.standoff_m
     tries = [max(m, _ROUNDING_M) for m in (standoff, standoff / 4, standoff / 16)] + [0.0]
-    for margin in dict.fromkeys(_fitting(world, problem, m) for m in tries):
+    ends = np.vstack([problem.start, problem.goal])
+    for margin in dict.fromkeys(fitting_standoff(world, ends, m) for m in tries):
         if margin:
             search_world = World.from_spec(spec, margin=world.margin + margin)
             blocked = build_grid(spec, search_world).blocked

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .spec import BoxSpec, CylinderSpec, MissionSpec, ThreatSpec
+from .spec import BoxSpec, CylinderSpec, MissionSpec, NoFlySpec, PrismSpec, ThreatSpec
 
 EPS = 1e-7  # metres
 
@@ -63,16 +63,17 @@ class Box:
 
 @dataclass(frozen=True)
 class Cylinder:
-    """Vertical cylinder: centre (cx, cy), radius r, z in [z0, z1] (closed)."""
+    """Vertical cylinder: centre (cx, cy), radius r, z in [z0, z1] (closed); ``label`` names a no-fly circle."""
 
     cx: float
     cy: float
     r: float
     z0: float
     z1: float
+    label: str = ""
 
     def inflated(self, margin: float) -> "Cylinder":
-        return Cylinder(self.cx, self.cy, self.r + margin, self.z0 - margin, self.z1 + margin)
+        return Cylinder(self.cx, self.cy, self.r + margin, self.z0 - margin, self.z1 + margin, self.label)
 
     @property
     def lo(self) -> FloatArray:
@@ -124,7 +125,7 @@ class Threat:
         return np.hypot(p[:, 0] - self.cx, p[:, 1] - self.cy) <= self.r + EPS
 
 
-Solid = Box | Cylinder
+Solid = Box | Cylinder  # and uavgso.sites.prisms.Prism (buildings, no-fly zones), with the same methods
 
 
 def _point_segment_distance_2d(c: FloatArray, p0: FloatArray, p1: FloatArray) -> FloatArray:
@@ -160,9 +161,35 @@ class World:
                 solids.append(Cylinder(ob.center[0], ob.center[1], ob.radius_m, ob.z[0], ob.z[1]))
             elif isinstance(ob, ThreatSpec):
                 threats.append(Threat(ob.center[0], ob.center[1], ob.radius_m))
+            elif isinstance(ob, (PrismSpec, NoFlySpec)):
+                from .sites.prisms import site_solid  # lazy: shapely only where a mission has sites
+
+                solids.append(site_solid(ob))
         m = spec.planning_margin_m if margin is None else float(margin)
-        return cls(tuple(solids), tuple(s.inflated(m) for s in solids), tuple(threats),
+        if spec.is_site:
+            from .sites.prisms import inflate_all  # a thousand footprints buffered in one call
+
+            inflated = inflate_all(solids, m)
+        else:
+            inflated = tuple(s.inflated(m) for s in solids)
+        return cls(tuple(solids), inflated, tuple(threats),
                    np.array(spec.bounds.min, float), np.array(spec.bounds.max, float), m)
+
+    def _members(self, raw: bool = False) -> tuple[tuple, object]:
+        """The inflated (``raw``: the given) solids other than prisms, and the prisms in one spatial index
+        (``uavgso.sites.prisms.PrismIndex``; None without prisms), for the tests below. Made once per world
+        and kept with it (it is frozen)."""
+        cache = self.__dict__.setdefault("_members_cache", {})
+        if raw not in cache:
+            solids = self.solids if raw else self.inflated
+            prisms = [s for s in solids if hasattr(s, "edges")]
+            index = None
+            if prisms:
+                from .sites.prisms import PrismIndex
+
+                index = PrismIndex(prisms)
+            cache[raw] = (tuple(s for s in solids if not hasattr(s, "edges")), index)
+        return cache[raw]
 
     def in_bounds(self, p: FloatArray) -> NDArray[np.bool_]:
         p = np.atleast_2d(p)
@@ -172,8 +199,11 @@ class World:
         """Points inside the bounds and strictly outside every inflated obstacle."""
         p = np.atleast_2d(np.asarray(p, float))
         free = self.in_bounds(p)
-        for s in self.inflated:
+        others, prisms = self._members()
+        for s in others:
             free &= ~s.contains(p)
+        if prisms is not None:
+            free &= ~prisms.contains(p)
         return free
 
     def segments_free(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
@@ -181,8 +211,11 @@ class World:
         a = np.atleast_2d(np.asarray(a, float))
         b = np.atleast_2d(np.asarray(b, float))
         free = self.in_bounds(a) & self.in_bounds(b)
-        for s in self.inflated:
+        others, prisms = self._members()
+        for s in others:
             free &= ~s.segments_hit(a, b)
+        if prisms is not None:
+            free &= ~prisms.segments_hit(a, b)
         return free
 
     def path_free(self, points: FloatArray) -> bool:
@@ -196,16 +229,22 @@ class World:
         """Points inside some inflated obstacle (bounds are not checked)."""
         p = np.atleast_2d(np.asarray(p, float))
         hit = np.zeros(len(p), dtype=bool)
-        for s in self.inflated:
+        others, prisms = self._members()
+        for s in others:
             hit |= s.contains(p)
+        if prisms is not None:
+            hit |= prisms.contains(p)
         return hit
 
     def clearance(self, p: FloatArray) -> FloatArray:
         """Distance from each point to the nearest raw (uninflated) obstacle; inf with no obstacles."""
         p = np.atleast_2d(np.asarray(p, float))
         out = np.full(len(p), np.inf)
-        for s in self.solids:
+        others, prisms = self._members(raw=True)
+        for s in others:
             out = np.minimum(out, s.distance(p))
+        if prisms is not None:
+            out = np.minimum(out, prisms.distance(p))
         return out
 
     def threat_length(self, a: FloatArray, b: FloatArray) -> FloatArray:

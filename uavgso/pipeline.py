@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import MissionFileError, PlanningError
+from .errors import MissionFileError, PlanningError, UsageError
 from .flightpath import FlightPath, flight_path
 from .planners.base import PlanResult, Planner, make_planner, planner_class
 from .grid import BASE_BYTES_PER_POINT, estimate_bytes
@@ -18,11 +18,14 @@ from .problem import PlanningProblem, build_problem
 from .spec import MissionSpec
 from .trajectory import Trajectory, plan_trajectory
 
+if TYPE_CHECKING:
+    from .sites.problem import SiteProblem
+
 
 @dataclass(frozen=True)
 class PipelineResult:
     spec: MissionSpec
-    problem: PlanningProblem
+    problem: "PlanningProblem | SiteProblem"
     result: PlanResult
     waypoints: NDArray[np.float64]  # (K, 3) ENU metres, start first, goal last: the flight path's polyline
     trajectory: Trajectory
@@ -43,9 +46,24 @@ def planner_for(spec: MissionSpec, name: str | None = None, **overrides: Any):
     return make_planner(name, **params)
 
 
-def problem_for(spec: MissionSpec, planner: str | None = None) -> PlanningProblem:
-    """The planning problem, with the memory guard sized for the planner that will run on it."""
-    cls = planner_class(planner or spec.planner.algorithm)
+SITE_PLANNER = "anyangle"
+
+
+def problem_for(spec: MissionSpec, planner: str | None = None) -> "PlanningProblem | SiteProblem":
+    """The planning problem, with the memory guard sized for the planner that will run on it: a site problem
+    (no voxel grid) for ``anyangle``, the dense voxel grid for the paper's planners, which cannot run on a
+    site (their grid holds boxes and cylinders only)."""
+    name = planner or spec.planner.algorithm
+    cls = planner_class(name)
+    if name == SITE_PLANNER:
+        from .sites.problem import build_site_problem
+
+        return build_site_problem(spec)
+    if spec.is_site:
+        n = sum(1 for ob in spec.obstacles if ob.type in ("prism", "no_fly"))
+        raise UsageError(f"planner {name} cannot run on a site mission ({n} building or no-fly obstacles): the "
+                         f"paper's planners search a voxel grid of boxes and cylinders; use planner "
+                         f"{SITE_PLANNER} (planner.algorithm: {SITE_PLANNER}, or --planner {SITE_PLANNER})")
     return build_problem(spec, bytes_per_point=BASE_BYTES_PER_POINT + getattr(cls, "bytes_per_point", 0.0))
 
 
@@ -54,7 +72,7 @@ def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) 
     pairwise distances and history grow with population and iterations) must fit ``grid.max_memory_mb``,
     else MissionFileError (exit 2) before the planner allocates anything."""
     working_set = getattr(planner, "working_set_bytes", None)
-    if working_set is None:  # the exact searches: their per-point working set is in the grid's estimate
+    if working_set is None:  # the exact searches and sites: their working set is in the problem's estimate
         return
     grid_mb = estimate_bytes(spec, BASE_BYTES_PER_POINT + getattr(planner, "bytes_per_point", 0.0)) / 2**20
     need_mb = working_set(problem) / 2**20
@@ -84,8 +102,15 @@ def smooth(spec: MissionSpec, problem: PlanningProblem, result: PlanResult) -> P
         raise PlanningError(f"{result.planner} ({result.variant}) did not reach the goal: best path ends "
                             f"{result.cost.end:.2f} m short (cost {result.cost.total:.1f}); "
                             "try more iterations or another seed")
-    flight = flight_path(spec, problem, result)
-    trajectory = plan_trajectory(flight.points, problem.world, spec.vehicle, mode=spec.flight.trajectory)
+    if isinstance(problem, PlanningProblem):
+        flight = flight_path(spec, problem, result)
+        trajectory = plan_trajectory(flight.points, problem.world, spec.vehicle, mode=spec.flight.trajectory)
+    else:
+        from .sites.planner import site_flight_path, trajectory_resolution
+
+        flight = site_flight_path(problem, result, spec.flight.path)
+        trajectory = plan_trajectory(flight.points, problem.world, spec.vehicle, mode=spec.flight.trajectory,
+                                     **trajectory_resolution(flight.length_m))
     return PipelineResult(spec, problem, result, flight.points, trajectory, flight)
 
 

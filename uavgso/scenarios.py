@@ -10,10 +10,15 @@ is discarded and the next one from the same stream is tried, so the result still
 - ``bugtrap``: 20 x 20 x 6 m, step 0.5: a full-height concave U whose opening faces the start, the goal
   behind its back: greedy moves lead into the cup.
 - ``large``: 200 x 200 x 50 m, step 1 (about 2 M grid points): towers, blocks and three walls with gaps.
+- ``city``: a site, 2 km x 2 km under a 120 m ceiling, step 1: some 1,000 buildings (prisms: blocks,
+  L-shapes, courtyards, a few towers above the ceiling) on a street grid and two no-fly zones; start and goal
+  in opposite corners. Only the site planner (``anyangle``) runs on it; its start and goal are checked free,
+  not connected (the generator keeps every street open and most roofs below the ceiling).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -146,8 +151,72 @@ def large(rng: np.random.Generator, seed: int) -> Data:
     return _mission("large", seed, ((0, 0, 0), (200, 200, 50)), 1.0, obstacles, start, goal)
 
 
+def _rect(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
+    return [[_r(x0), _r(y0)], [_r(x1), _r(y0)], [_r(x1), _r(y1)], [_r(x0), _r(y1)]]
+
+
+def _building(rng: np.random.Generator, x0: float, y0: float, x1: float, y1: float) -> Data:
+    """A building on the lot [x0, x1] x [y0, y1]: a block, an L-shape or a courtyard block, set back 2-6 m."""
+    inset = rng.uniform(2.0, 6.0, 4)
+    x0, y0, x1, y1 = x0 + inset[0], y0 + inset[1], x1 - inset[2], y1 - inset[3]
+    height = 150.0 + 70.0 * rng.random() if rng.random() < 0.02 else float(np.clip(rng.lognormal(math.log(18), 0.45),
+                                                                                   5.0, 90.0))
+    kind = rng.random()
+    holes: list[list[list[float]]] = []
+    w, h = x1 - x0, y1 - y0
+    if kind < 0.15 and min(w, h) > 16:  # an L: the lot's corner cut away
+        cx, cy = x0 + w * rng.uniform(0.4, 0.7), y0 + h * rng.uniform(0.4, 0.7)
+        ring = [[_r(x0), _r(y0)], [_r(x1), _r(y0)], [_r(x1), _r(cy)], [_r(cx), _r(cy)], [_r(cx), _r(y1)],
+                [_r(x0), _r(y1)]]
+    elif kind < 0.3 and min(w, h) > 24:  # a courtyard block: open from above
+        d = rng.uniform(7.0, 10.0)
+        ring = _rect(x0, y0, x1, y1)
+        holes = [_rect(x0 + d, y0 + d, x1 - d, y1 - d)]
+    else:
+        ring = _rect(x0, y0, x1, y1)
+    return {"type": "prism", "footprint": ring, "holes": holes, "z": [0.0, _r(height)]}
+
+
+def city(rng: np.random.Generator, seed: int, size_m: float = 2000.0) -> Data:
+    """Blocks 90 m wide on a 110 m street grid (streets 20 m, one round the edge), 8 % of them parks, the
+    others split into 1-3 x 1-3 lots with one building each; heights log-normal around 18 m (5-90 m), 2 %
+    towers of 150-220 m above the 120 m ceiling; a no-fly circle and a no-fly hexagon away from the corners;
+    start at 10 m in one corner's crossing, goal at 20 m in the opposite one."""
+    street, period = 20.0, 110.0
+    n = max(1, int((size_m - street) // period))
+    extent = street + n * period
+    obstacles: list[Data] = []
+    for i in range(n):
+        for j in range(n):
+            if rng.random() < 0.08:
+                continue  # a park
+            bx, by = street + i * period, street + j * period
+            nx, ny = int(rng.integers(1, 4)), int(rng.integers(1, 4))
+            lot_x, lot_y = (period - street) / nx, (period - street) / ny
+            for a in range(nx):
+                for b in range(ny):
+                    obstacles.append(_building(rng, bx + a * lot_x, by + b * lot_y, bx + (a + 1) * lot_x,
+                                               by + (b + 1) * lot_y))
+    start = (street / 2, street / 2, 10.0)
+    goal = (extent - street / 2, extent - street / 2, 20.0)
+    centre = rng.uniform(0.3, 0.7, 2) * extent
+    obstacles.append({"type": "no_fly", "center": [_r(centre[0]), _r(centre[1])],
+                      "radius_m": _r(rng.uniform(0.05, 0.08) * extent)})
+    hexagon = rng.uniform(0.25, 0.75, 2) * extent
+    angles = np.sort(rng.uniform(0, 2 * np.pi, 6))
+    radius = rng.uniform(0.04, 0.07) * extent
+    obstacles.append({"type": "no_fly", "polygon": [[_r(hexagon[0] + radius * math.cos(t)),
+                                                     _r(hexagon[1] + radius * math.sin(t))] for t in angles]})
+    data = _mission("city", seed, ((0, 0, 0), (extent, extent, 120.0)), 1.0, obstacles, start, goal)
+    data.update(safety_margin_m=1.0, altitude={"min_height_m": 5.0, "max_height_m": 120.0},
+                planner={"algorithm": "anyangle", "seed": seed},
+                vehicle={"cruise_speed_m_s": 10.0, "max_speed_m_s": 12.0, "max_accel_m_s2": 3.0,
+                         "max_jerk_m_s3": 4.0, "acceptance_radius_m": 2.0})
+    return data
+
+
 SCENARIOS: dict[str, Callable[[np.random.Generator, int], Data]] = {
-    "forest": forest, "urban": urban, "narrow": narrow, "bugtrap": bugtrap, "large": large,
+    "forest": forest, "urban": urban, "narrow": narrow, "bugtrap": bugtrap, "large": large, "city": city,
 }
 
 
@@ -165,7 +234,12 @@ def generate(name: str, seed: int = 0) -> MissionSpec:
         data = make(rng, seed)
         try:
             spec = parse_mission(data, f"scenario {name}")
-            build_problem(spec)
+            if spec.is_site:
+                from .sites.problem import build_site_problem
+
+                build_site_problem(spec)
+            else:
+                build_problem(spec)
         except (MissionFileError, PlanningError) as exc:
             last = str(exc)
             continue

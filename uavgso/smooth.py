@@ -69,9 +69,9 @@ class _Piece:
     c3: FloatArray
 
     @classmethod
-    def build(cls, points: FloatArray, reach: FloatArray) -> "_Piece":
+    def build(cls, points: FloatArray, reach: FloatArray, table_step_m: float = _TABLE_STEP_M) -> "_Piece":
         curve = Curve.from_polygon(control_polygon(points, reach))
-        n = max(int(math.ceil(curve.length / _TABLE_STEP_M)), 50) + 1
+        n = max(int(math.ceil(curve.length / table_step_m)), 50) + 1
         s = np.linspace(0.0, curve.length, n)
         pos, tangent, c2, c3 = curve.frames(curve.param_at(s))
         return cls(curve, s, pos, tangent, c2, c3)
@@ -106,9 +106,12 @@ def _nearest_corner(points: FloatArray, corners: NDArray[np.int64], wp: FloatArr
 
 
 def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s: float, repair: bool = True,
-                sample_spacing_m: float = 0.02, sample_rate_hz: float = 200.0) -> Trajectory:
+                sample_spacing_m: float = 0.02, sample_rate_hz: float = 200.0, table_step_m: float = _TABLE_STEP_M,
+                dt_s: float = _DT_S) -> Trajectory:
     """The smooth trajectory through the waypoints ``wp`` (K >= 2, distinct, legs free); see the module
     docstring. ``speed_m_s`` is the travel speed. PlanningError if repair is off and the curve collides.
+    ``table_step_m`` (the time law's arc-length tables) and ``dt_s`` (its step and the knot spacing) are
+    finer than a kilometre of flight needs: a site plan passes coarser ones (``uavgso.sites.planner``).
 
     A corner that leaves room for so tight a rounding only that the vehicle crawls round it (below
     _REST_BELOW of the travel speed) is tried at rest too: stopping there and turning on the spot can be
@@ -117,7 +120,7 @@ def plan_smooth(wp: FloatArray, world: World, vehicle: VehicleSpec, *, speed_m_s
     # speed would only widen the corners' reach beyond the path (and overflow for absurd speeds)
     length = float(np.sum(np.linalg.norm(np.diff(wp, axis=0), axis=1)))
     cruise = min(float(speed_m_s), vehicle.max_speed_m_s, math.sqrt(vehicle.max_accel_m_s2 * length)) * _MARGIN
-    fit = _Fitting(wp, world, vehicle, cruise, repair, sample_spacing_m, sample_rate_hz)
+    fit = _Fitting(wp, world, vehicle, cruise, repair, sample_spacing_m, sample_rate_hz, table_step_m, dt_s)
     rest = np.zeros(len(wp), dtype=bool)
     rest[[0, -1]] = True
     traj, reach, rest = fit(np.full(len(wp), cruise**2 / vehicle.max_accel_m_s2), rest)
@@ -135,10 +138,11 @@ class _Fitting:
     """The repair loop of the module docstring's steps 2-5, for given reaches and corners at rest."""
 
     def __init__(self, wp: FloatArray, world: World, vehicle: VehicleSpec, cruise: float, repair: bool,
-                 spacing_m: float, rate_hz: float) -> None:
+                 spacing_m: float, rate_hz: float, table_step_m: float = _TABLE_STEP_M, dt_s: float = _DT_S) -> None:
         self.wp, self.world, self.vehicle, self.cruise, self.repair = wp, world, vehicle, cruise, repair
-        self.spacing_m, self.rate_hz = spacing_m, rate_hz
+        self.spacing_m, self.rate_hz, self.table_step_m, self.dt_s = spacing_m, rate_hz, table_step_m, dt_s
         self.obstacles = Obstacles.from_world(world)
+        self._pieces: dict[tuple[int, int, bytes], _Piece] = {}
         self.roomy = Obstacles.from_world(replace(world, inflated=tuple(o.inflated(_ROOM_M) for o in world.inflated)))
 
     def __call__(self, reach: FloatArray, rest: NDArray[np.bool_]) -> tuple[Trajectory, FloatArray, NDArray[np.bool_]]:
@@ -147,8 +151,7 @@ class _Fitting:
         shrinks = 0
         for rounds in range(_MAX_ROUNDS):
             stops = np.flatnonzero(rest)
-            pieces = [(int(a), int(b), _Piece.build(wp[a:b + 1], reach[a:b + 1]))
-                      for a, b in zip(stops[:-1], stops[1:])]
+            pieces = [(int(a), int(b), self.piece(int(a), int(b), reach)) for a, b in zip(stops[:-1], stops[1:])]
             hit: set[int] = set()
             for a, b, piece in pieces:
                 if b == a + 1:
@@ -160,7 +163,7 @@ class _Fitting:
                 hit |= {int(i) for i in near if reach[i] * _SHRINK >= _ROOMY_REACH_M}
             if not hit:
                 traj, bad_points = _timed(wp, pieces, self.world, self.obstacles, self.vehicle, self.cruise,
-                                          self.spacing_m, self.rate_hz)
+                                          self.spacing_m, self.rate_hz, self.dt_s)
                 if not len(bad_points):
                     break
                 corners = np.flatnonzero(~rest)
@@ -180,6 +183,14 @@ class _Fitting:
                          stops=traj.report.stops + rested)
         return replace(traj, report=report), reach, rest
 
+    def piece(self, a: int, b: int, reach: FloatArray) -> _Piece:
+        """The piece from waypoint a to b at these reaches (built once: a repair round rebuilds only the
+        pieces whose corners changed)."""
+        key = (a, b, reach[a:b + 1].tobytes())
+        if key not in self._pieces:
+            self._pieces[key] = _Piece.build(self.wp[a:b + 1], reach[a:b + 1], self.table_step_m)
+        return self._pieces[key]
+
     def crawling(self, traj: Trajectory, reach: FloatArray, rest: NDArray[np.bool_]) -> NDArray[np.int64]:
         """The rounded corners the vehicle passes slower than _REST_BELOW of the travel speed."""
         corners = np.flatnonzero(~rest)
@@ -192,8 +203,8 @@ class _Fitting:
         return corners[slowest < _REST_BELOW * self.cruise]
 
 
-def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float,
-           jerk: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int]:
+def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float, jerk: float,
+           dt_s: float = _DT_S) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int]:
     """Knot times, positions, velocities, accelerations of the motion along the pieces, one after the
     other, the times it passes nearest to each waypoint, and the stops the time law made on the way."""
     times, pos, vel, acc, route_times = [], [], [], [], np.zeros(len(wp))
@@ -201,7 +212,7 @@ def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float,
     for a, b, piece in pieces:
         try:
             motion = plan_motion(piece.curve.length, piece.tables(cruise, vehicle), _MARGIN * vehicle.max_accel_m_s2,
-                                 jerk, _DT_S)
+                                 jerk, dt_s)
         except RuntimeError as exc:  # never seen since the law restarts from rest where it must stop
             raise PlanningError(f"smooth trajectory: {exc}") from None
         p, v, ac = piece.states(motion)
@@ -219,7 +230,7 @@ def _knots(wp: FloatArray, pieces: list, vehicle: VehicleSpec, cruise: float,
 
 
 def _timed(wp: FloatArray, pieces: list, world: World, obstacles: Obstacles, vehicle: VehicleSpec, cruise: float,
-           spacing_m: float, rate_hz: float) -> tuple[Trajectory, FloatArray]:
+           spacing_m: float, rate_hz: float, dt_s: float = _DT_S) -> tuple[Trajectory, FloatArray]:
     """The certified trajectory along the pieces, and the dense sample points where it collides.
 
     The time law holds the jerk per step while the curve turns within it, so the exact jerk can exceed
@@ -228,7 +239,7 @@ def _timed(wp: FloatArray, pieces: list, world: World, obstacles: Obstacles, veh
     excess remains, and any of the other limits, is removed by stretching all times by one factor."""
     jerk = _JERK_MARGIN * vehicle.max_jerk_m_s3
     for _ in range(3):
-        t, p, v, ac, route_times, stops = _knots(wp, pieces, vehicle, cruise, jerk)
+        t, p, v, ac, route_times, stops = _knots(wp, pieces, vehicle, cruise, jerk, dt_s)
         h = np.diff(t)
         peaks = maxima(hermite_control_points(p, v, ac, h), h)
         if not vehicle.max_jerk_m_s3 < peaks.jerk <= _RETIME_UP_TO * vehicle.max_jerk_m_s3:

@@ -4,6 +4,11 @@ A mission file describes the world in a local ENU frame (metres, z = height abov
 (start, goal), the cost weights, the planner and its parameters, the vehicle limits and how the plan
 compiles to a MAVLink mission. Unknown keys are errors, so typos never pass silently, and so are
 infinite or NaN numbers (``.inf``, ``.nan``): no key means anything by them.
+
+A *site* mission may also take its obstacles from files (``obstacles_from``: GeoJSON buildings and no-fly
+zones, a QGroundControl ``.plan`` geofence), its start and goal as geodetic points, ``bounds: auto`` and an
+``altitude`` band. ``parse_mission`` resolves those into the plain ENU form (``uavgso.sites.resolve``), so
+every other stage sees only ENU obstacles, points and bounds.
 """
 
 from __future__ import annotations
@@ -13,7 +18,8 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator,
+                      model_validator)
 
 from .errors import MissionFileError
 from .files import read_text_file
@@ -113,7 +119,123 @@ class ThreatSpec(_Model):
     radius_m: float = Field(gt=0)
 
 
-ObstacleSpec = Annotated[Union[BoxSpec, CylinderSpec, ThreatSpec], Field(discriminator="type")]
+Ring = list[Vec2]
+
+
+class PrismSpec(_Model):
+    """A vertical prism (a building): a polygon footprint in x, y (outer ring, optional holes; a ring may
+    repeat its first point at the end) from z[0] to z[1] (closed set). ``source`` says where it came from
+    (a file and feature), for error messages."""
+
+    type: Literal["prism"]
+    footprint: Ring = Field(min_length=3)
+    holes: list[Annotated[Ring, Field(min_length=3)]] = Field(default_factory=list)
+    z: Vec2
+    source: str | None = None
+
+    @field_validator("z")
+    @classmethod
+    def _z_ordered(cls, v: Vec2) -> Vec2:
+        if v[1] <= v[0]:
+            raise ValueError("z must be [bottom, top] with top > bottom")
+        return v
+
+
+class NoFlySpec(_Model):
+    """A no-fly zone at every height: a polygon (with optional holes) or a circle (``center``, ``radius_m``)."""
+
+    type: Literal["no_fly"]
+    polygon: Ring | None = Field(default=None, min_length=3)
+    holes: list[Annotated[Ring, Field(min_length=3)]] = Field(default_factory=list)
+    center: Vec2 | None = None
+    radius_m: float | None = Field(default=None, gt=0)
+    source: str | None = None
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> "NoFlySpec":
+        circle = self.center is not None or self.radius_m is not None
+        if (self.polygon is None) == (not circle) or (circle and (self.center is None or self.radius_m is None)):
+            raise ValueError("give polygon (and holes), or center and radius_m")
+        if circle and self.holes:
+            raise ValueError("a circle has no holes")
+        return self
+
+
+ObstacleSpec = Annotated[Union[BoxSpec, CylinderSpec, ThreatSpec, PrismSpec, NoFlySpec],
+                         Field(discriminator="type")]
+
+
+class GeoJsonSource(_Model):
+    """Obstacles from a GeoJSON file (RFC 7946: lon/lat, Polygon and MultiPolygon features). Buildings are
+    prisms from ``min_height_property`` (default the ground) to their height: ``height_property``, else
+    ``levels_property`` times ``level_height_m``, else ``default_height_m``; ``kind: no_fly`` makes every
+    footprint a no-fly zone at every height (heights are not read)."""
+
+    geojson: str
+    kind: Literal["building", "no_fly"] = "building"
+    height_property: str = "height"
+    levels_property: str = "building:levels"
+    min_height_property: str = "min_height"
+    level_height_m: float = Field(default=3.0, gt=0)
+    default_height_m: float | None = Field(default=None, gt=0)
+
+
+class PlanFenceSource(_Model):
+    """Obstacles from a QGroundControl ``.plan`` file's geofence: exclusion polygons and circles are no-fly
+    zones; inclusion polygons and circles bound the map (outside them is a no-fly zone)."""
+
+    plan_fence: str
+
+
+def _source_kind(value: Any) -> str | None:
+    if isinstance(value, (GeoJsonSource, PlanFenceSource)):
+        return "geojson" if isinstance(value, GeoJsonSource) else "plan_fence"
+    if isinstance(value, dict):
+        return "geojson" if "geojson" in value else "plan_fence" if "plan_fence" in value else None
+    return None
+
+
+ObstacleSource = Annotated[Union[Annotated[GeoJsonSource, Tag("geojson")], Annotated[PlanFenceSource, Tag("plan_fence")]],
+                           Discriminator(_source_kind, custom_error_type="source",
+                                         custom_error_message="give {geojson: FILE, ...} or {plan_fence: FILE}")]
+
+
+class GeodeticPoint(_Model):
+    """A point given by latitude, longitude and height above home (metres): it becomes the ENU point of its
+    position around home at z = ``height_m``."""
+
+    lat_deg: float = Field(ge=-90, le=90)
+    lon_deg: float = Field(ge=-180, le=180)
+    height_m: float
+
+
+def _point_kind(value: Any) -> str | None:
+    return "geodetic" if isinstance(value, (dict, GeodeticPoint)) else "enu"
+
+
+Point = Annotated[Union[Annotated[Vec3, Tag("enu")], Annotated[GeodeticPoint, Tag("geodetic")]],
+                  Discriminator(_point_kind)]
+
+
+def _bounds_kind(value: Any) -> str | None:
+    return "auto" if isinstance(value, str) else "box"
+
+
+MapBounds = Annotated[Union[Annotated[Bounds, Tag("box")], Annotated[Literal["auto"], Tag("auto")]],
+                      Discriminator(_bounds_kind)]
+
+
+class AltitudeSpec(_Model):
+    """The flight band: heights above home the plan keeps within (the map's z range)."""
+
+    min_height_m: float = 0.0
+    max_height_m: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "AltitudeSpec":
+        if self.max_height_m <= self.min_height_m:
+            raise ValueError(f"max_height_m ({self.max_height_m}) must be > min_height_m ({self.min_height_m})")
+        return self
 
 
 class CostSpec(_Model):
@@ -197,17 +319,31 @@ class MissionSpec(_Model):
 
     name: str
     home: Home
-    bounds: Bounds
+    bounds: MapBounds
     grid: GridSpec
     safety_margin_m: float = Field(default=0.0, ge=0)
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
-    start: Vec3
-    goal: Vec3
+    obstacles_from: list[ObstacleSource] = Field(default_factory=list)
+    altitude: AltitudeSpec | None = None
+    start: Point
+    goal: Point
     cost: CostSpec = CostSpec()
     planner: PlannerSpec = PlannerSpec()
     vehicle: VehicleSpec = VehicleSpec()
     mission: MissionCompileSpec = MissionCompileSpec()
     flight: FlightSpec = FlightSpec()
+
+    @property
+    def has_site_inputs(self) -> bool:
+        """Whether ``parse_mission`` has site inputs to resolve (files, geodetic points, auto bounds, a band)."""
+        return bool(self.obstacles_from or self.altitude is not None or self.bounds == "auto"
+                    or isinstance(self.start, GeodeticPoint) or isinstance(self.goal, GeodeticPoint))
+
+    @property
+    def is_site(self) -> bool:
+        """A mission with prism (building) or no-fly obstacles: only the site planner (``anyangle``) runs on
+        it, the paper's planners need a voxel grid of boxes and cylinders."""
+        return any(isinstance(ob, (PrismSpec, NoFlySpec)) for ob in self.obstacles)
 
     @property
     def planning_margin_m(self) -> float:
@@ -234,14 +370,26 @@ def _format_error(exc: ValidationError) -> str:
     return f"{loc}: {msg}{more}"
 
 
-def parse_mission(data: Any, source: str = "<mission>") -> MissionSpec:
-    """Validate a decoded mission mapping; raise MissionFileError naming the bad key."""
+def validate_mission(data: Any, source: str = "<mission>") -> MissionSpec:
+    """Validate a decoded mission mapping as it stands (site inputs unresolved); MissionFileError naming the
+    bad key."""
     if not isinstance(data, dict):
         raise MissionFileError(f"{source}: a mission file must be a YAML mapping")
     try:
         return MissionSpec.model_validate(data)
     except ValidationError as exc:
         raise MissionFileError(f"{source}: {_format_error(exc)}") from None
+
+
+def parse_mission(data: Any, source: str = "<mission>", base_dir: str | Path | None = None) -> MissionSpec:
+    """Validate a decoded mission mapping and resolve its site inputs (files named relative to ``base_dir``,
+    default the working directory); raise MissionFileError naming the bad key, file or feature."""
+    spec = validate_mission(data, source)
+    if not (spec.has_site_inputs or spec.is_site):
+        return spec
+    from .sites.resolve import resolve_site  # lazy: site files pull in shapely
+
+    return resolve_site(spec, Path(base_dir) if base_dir is not None else Path.cwd(), source)
 
 
 def load_mission(path: str | Path) -> MissionSpec:
@@ -256,10 +404,12 @@ def load_mission(path: str | Path) -> MissionSpec:
         raise MissionFileError(f"{path}: not valid YAML{where}") from None
     except RecursionError:
         raise MissionFileError(f"{path}: not a mission file (YAML nested too deeply to read)") from None
-    return parse_mission(data, str(path))
+    return parse_mission(data, str(path), path.parent)
 
 
 def dump_mission(spec: MissionSpec) -> str:
     """The mission as YAML text that ``load_mission`` reads back to an equal spec."""
     data = spec.model_dump(mode="json", exclude_none=True)
+    if not data.get("obstacles_from"):
+        data.pop("obstacles_from", None)  # resolved (or never there): the obstacles are in the list
     return yaml.safe_dump(data, sort_keys=False)

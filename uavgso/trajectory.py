@@ -363,7 +363,8 @@ def _room(world: World, pos: FloatArray) -> FloatArray:
 def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *, mode: str = "blend",
                     speed_m_s: float | None = None, repair: bool = True, insert_rounds: int = 3,
                     insert_fraction: float = 0.25, ramp_m: float | None = None,
-                    sample_spacing_m: float = 0.02, sample_rate_hz: float = 200.0) -> Trajectory:
+                    sample_spacing_m: float = 0.02, sample_rate_hz: float = 200.0,
+                    **smooth_resolution: float) -> Trajectory:
     """A collision-checked quintic trajectory through ``waypoints`` (K, 3), with its report attached.
 
     ``speed_m_s`` (default: the vehicle's cruise speed) is the nominal speed: the rest mode's peak speed and
@@ -372,7 +373,8 @@ def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *
     reach the nominal speed from rest), so that the speed profile can ramp up, cruise and ramp down.
     ``repair=False`` raises instead of repairing, to expose the raw curve's collisions.
     ``mode="smooth"`` builds the time-optimal, jerk-limited, non-stop trajectory of ``uavgso.smooth``
-    instead (``insert_*`` and ``ramp_m`` do not apply to it); ``"paper"`` is ``"rest"``.
+    instead (``insert_*`` and ``ramp_m`` do not apply to it, ``smooth_resolution`` (``table_step_m``, ``dt_s``)
+    only to it); ``"paper"`` is ``"rest"``.
     Raise PlanningError when a waypoint leg is not collision-free, or (never expected) repair fails.
     """
     if mode not in MODES:
@@ -401,7 +403,7 @@ def plan_trajectory(waypoints: np.ndarray, world: World, vehicle: VehicleSpec, *
         from .smooth import plan_smooth
 
         return plan_smooth(wp, world, vehicle, speed_m_s=nominal, repair=repair, sample_spacing_m=sample_spacing_m,
-                           sample_rate_hz=sample_rate_hz)
+                           sample_rate_hz=sample_rate_hz, **smooth_resolution)
 
     knots = _Knots.for_mode(wp, world, mode, lim, ramp_m)
     inserted = rested = rounds = 0

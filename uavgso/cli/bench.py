@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="append finished runs to this JSON-lines file and skip runs already in it (resume)")
     p.set_defaults(func=run_bench_command)
 
-    s = sub.add_parser("scenario", help="write a generated mission (forest, urban, narrow, bugtrap, large)",
+    s = sub.add_parser("scenario", help="write a generated mission (forest, urban, narrow, bugtrap, large, city)",
                        description="Generate a scenario mission, deterministic from its seed, with start and goal "
                                    "free and connected.",
                        epilog="example: uavgso scenario forest --seed 3 -o forest3.yaml")
@@ -94,7 +94,15 @@ def run_scenario_command(args: argparse.Namespace) -> int:
     from ..scenarios import generate
     from ..spec import dump_mission
 
-    text = dump_mission(generate(args.name, args.seed))
+    spec = generate(args.name, args.seed)
+    if args.output and spec.is_site:  # a site's buildings go to a GeoJSON file beside it (fast to read)
+        from ..sites.geojson import site_files
+
+        mission, buildings = site_files(spec, Path(args.output))
+        _write(str(buildings[0]), buildings[1])
+        _write(args.output, mission)
+        return 0
+    text = dump_mission(spec)
     if args.output:
         _write(args.output, text)
     else:

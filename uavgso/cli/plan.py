@@ -60,6 +60,8 @@ def pipeline_json(out: PipelineResult) -> dict[str, Any]:
     d["grid_path_length_m"] = out.result.cost.length_m
     d["flown_length_m"] = out.flight.length_m
     d["flight_path"] = out.flight.to_json()
+    if "levels" in out.result.params:  # the site planner: its searches (grid steps, sizes, expansions)
+        d["search"] = out.result.params
     return d
 
 

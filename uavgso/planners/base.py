@@ -80,6 +80,7 @@ PLANNERS: dict[str, str] = {
     "pso": "uavgso.planners.pso:PSOPlanner",
     "iba": "uavgso.planners.iba:IBAPlanner",
     "bbo": "uavgso.planners.bbo:BBOPlanner",
+    "anyangle": "uavgso.sites.planner:AnyAnglePlanner",  # the site planner (also runs on the paper's maps)
 }
 
 
