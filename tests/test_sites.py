@@ -210,3 +210,24 @@ def test_site_files_round_trip(site, tmp_path):
     for p, q in zip(prisms, back):
         assert np.allclose(np.array(p.footprint), np.array(q.footprint)[:len(p.footprint)], atol=1e-6)
         assert p.z == q.z
+
+
+def test_scenario_city_is_seeded_and_km_scale():
+    from uavgso.scenarios import city
+
+    a, b = city(np.random.default_rng(3), 3, size_m=600.0), city(np.random.default_rng(3), 3, size_m=600.0)
+    assert a == b and a != city(np.random.default_rng(4), 4, size_m=600.0)
+    big = city(np.random.default_rng(0), 0)
+    prisms = [ob for ob in big["obstacles"] if ob["type"] == "prism"]
+    assert 900 <= len(prisms) <= 1300 and big["bounds"]["max"][:2] == [2000.0, 2000.0]
+    assert any(ob["z"][1] > 120 for ob in prisms) and sum(ob["type"] == "no_fly" for ob in big["obstacles"]) == 2
+
+
+def test_scenario_city_writes_its_buildings_beside_the_mission(tmp_path):
+    from uavgso.cli.main import main
+
+    assert main(["scenario", "city", "--seed", "1", "-o", str(tmp_path / "city.yaml")]) == 0
+    assert (tmp_path / "city-buildings.geojson").is_file()
+    spec = load_mission(tmp_path / "city.yaml")
+    assert spec.is_site and spec.planner.algorithm == "anyangle"
+    assert sum(isinstance(ob, PrismSpec) for ob in spec.obstacles) > 900

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .ends import with_true_ends
 from .errors import MissionFileError, PlanningError, UsageError
 from .flightpath import FlightPath, flight_path
 from .planners.base import PlanResult, Planner, make_planner, planner_class
@@ -85,13 +86,16 @@ def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) 
 
 
 def solve(spec: MissionSpec, planner: str | None = None, seed: int | None = None,
-          problem: PlanningProblem | None = None, **overrides: Any) -> PlanResult:
-    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first."""
+          problem: "PlanningProblem | SiteProblem | None" = None, **overrides: Any) -> PlanResult:
+    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first. A grid
+    path is framed by the mission's own start and goal where they lie off the grid (``uavgso.ends``)."""
     seed = spec.planner.seed if seed is None else seed
     problem = problem or problem_for(spec, planner)
     algorithm = planner_for(spec, planner, **overrides)
     check_memory(spec, problem, algorithm)
     result = algorithm.solve(problem, np.random.default_rng(seed))
+    if isinstance(problem, PlanningProblem):  # the paths of the grid planners: from the start to the goal themselves
+        result = with_true_ends(problem, result)
     return dataclasses.replace(result, seed=seed)
 
 

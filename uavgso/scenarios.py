@@ -216,16 +216,18 @@ def city(rng: np.random.Generator, seed: int, size_m: float = 2000.0) -> Data:
 
 
 SCENARIOS: dict[str, Callable[[np.random.Generator, int], Data]] = {
-    "forest": forest, "urban": urban, "narrow": narrow, "bugtrap": bugtrap, "large": large, "city": city,
+    "forest": forest, "urban": urban, "narrow": narrow, "bugtrap": bugtrap, "large": large,
 }
+#: generated sites: only the site planner runs on them (not in SCENARIOS, which every planner runs on)
+SITES: dict[str, Callable[[np.random.Generator, int], Data]] = {"city": city}
 
 
 def generate(name: str, seed: int = 0) -> MissionSpec:
     """The scenario ``name`` for ``seed``: a valid mission whose start and goal are free and connected."""
     try:
-        make = SCENARIOS[name]
+        make = {**SCENARIOS, **SITES}[name]
     except KeyError:
-        raise UsageError(f"unknown scenario {name!r} (known: {', '.join(SCENARIOS)})") from None
+        raise UsageError(f"unknown scenario {name!r} (known: {', '.join([*SCENARIOS, *SITES])})") from None
     if seed < 0:
         raise UsageError("scenario seed must be >= 0")
     rng = np.random.default_rng(seed)

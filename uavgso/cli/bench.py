@@ -11,7 +11,7 @@ from pathlib import Path
 from ..bench import (DEFAULT_PLANNERS, Progress, default_jobs, load_missions, make_tasks, markdown_report,
                      run_bench)
 from ..errors import UsageError
-from ..scenarios import SCENARIOS
+from ..scenarios import SCENARIOS, SITES
 from . import argtypes
 
 
@@ -45,9 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     s = sub.add_parser("scenario", help="write a generated mission (forest, urban, narrow, bugtrap, large, city)",
                        description="Generate a scenario mission, deterministic from its seed, with start and goal "
-                                   "free and connected.",
-                       epilog="example: uavgso scenario forest --seed 3 -o forest3.yaml")
-    s.add_argument("name", choices=list(SCENARIOS), help="scenario")
+                                   "free and connected. city is a 2 km site (1,000 buildings, two no-fly zones) for "
+                                   "the site planner; with -o its buildings go to FILE-buildings.geojson beside it.",
+                       epilog="examples:\n  uavgso scenario forest --seed 3 -o forest3.yaml\n"
+                              "  uavgso scenario city -o city.yaml && uavgso plan city.yaml",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("name", choices=[*SCENARIOS, *SITES], help="scenario")
     s.add_argument("--seed", type=argtypes.seed, default=0, help="seed (default 0)")
     s.add_argument("-o", "--output", metavar="FILE", help="mission file to write (default: stdout)")
     s.set_defaults(func=run_scenario_command)
