@@ -159,3 +159,24 @@ def test_ardupilot_plan_imports_with_home_at_seq0(ardupilot_heartbeat: MissionRa
     assert (home.command, home.frame, home.z) == (16, MavFrame.GLOBAL_INT, 488.0)
     assert_mavsdk_items_match(data.mission_items, plan.mission)
     assert_mavsdk_items_match(data.geofence_items, plan.fence)
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_site_plan_with_its_fences_imports(generic_autopilot: MissionRaw, tmp_path: Path, autopilot: str) -> None:
+    """A site with a .plan fence (an inclusion polygon, an exclusion circle) and a GeoJSON no-fly zone: the
+    exported .plan holds the bounds' inclusion polygon, the no-fly polygons (the area outside the inclusion
+    fence in pieces without holes) and the circle, and MAVSDK's importer gives exactly those fence items."""
+    from uavgso.mission.items import MavCmd
+    from uavgso.pipeline import run_pipeline
+    from uavgso.sites.testing import write_sample_site
+    from uavgso.spec import load_mission
+
+    spec = load_mission(write_sample_site(tmp_path / "site"))
+    plan = compile_plan(run_pipeline(spec).waypoints, spec, autopilot=autopilot)
+    commands = [item.command for item in plan.fence]
+    assert commands.count(MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION) == 4
+    assert commands.count(MavCmd.NAV_FENCE_CIRCLE_EXCLUSION) == 1
+    assert commands.count(MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION) >= 4 + 2 * 3  # the zone, and >= 2 pieces
+    data = generic_autopilot.import_qgroundcontrol_mission(str(write_plan(plan, tmp_path / "site.plan")))
+    assert_mavsdk_items_match(data.geofence_items, plan.fence)
+    assert_mavsdk_items_match(data.mission_items, profile_for(autopilot).without_home_item(plan.mission))

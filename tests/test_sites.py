@@ -4,6 +4,7 @@ planner's route on the sample site and on the shipped Berlin extract."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -231,3 +232,44 @@ def test_scenario_city_writes_its_buildings_beside_the_mission(tmp_path):
     spec = load_mission(tmp_path / "city.yaml")
     assert spec.is_site and spec.planner.algorithm == "anyangle"
     assert sum(isinstance(ob, PrismSpec) for ob in spec.obstacles) > 900
+
+
+def test_a_zone_with_holes_is_fenced_by_pieces_without_any():
+    from shapely import union_all
+    from shapely.geometry import Polygon, box
+
+    from uavgso.sites.fence import without_holes
+
+    zone = box(0, 0, 100, 60).difference(Polygon([(10, 10), (40, 50), (30, 20)])).difference(box(60, 20, 90, 40))
+    pieces = without_holes(zone)
+    assert len(zone.interiors) == 2 and all(not p.interiors for p in pieces)
+    union = union_all(pieces)
+    assert union.symmetric_difference(zone).area < 1e-9 and sum(p.area for p in pieces) == pytest.approx(zone.area)
+
+
+def test_export_fences_the_no_fly_zones(site, tmp_path):
+    from uavgso.cli.main import main
+    from uavgso.mission.planfile import read_plan
+
+    out = tmp_path / "site.plan"
+    assert main(["export", str(write_sample_site(tmp_path / "in")), "-o", str(out)]) == 0
+    fence = json.loads(out.read_text())["geoFence"]
+    inclusion = [p for p in fence["polygons"] if p["inclusion"]]
+    assert len(inclusion) == 1 and len(inclusion[0]["polygon"]) == 4  # the bounds
+    assert len([p for p in fence["polygons"] if not p["inclusion"]]) >= 3  # the zone, the outside in pieces
+    (circle,) = fence["circles"]
+    assert not circle["inclusion"] and circle["circle"]["radius"] == pytest.approx(10.0)
+    assert len(read_plan(out).fence) == sum(len(p["polygon"]) for p in fence["polygons"]) + 1  # it reads back
+
+
+def test_plot_draws_a_site_top_view_with_lon_lat_axes(site, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from uavgso.plot import plan_figure, save_figure
+
+    fig = plan_figure(run_pipeline(site))
+    axes = fig.axes + [child for ax in fig.axes for child in ax.child_axes]  # the secondary axes are children
+    labels = {ax.get_xlabel() for ax in axes} | {ax.get_ylabel() for ax in axes}
+    assert {"x east [m]", "longitude [deg] (along y = 0)", "latitude [deg] (along x = 0)"} <= labels
+    assert save_figure(fig, tmp_path / "site.png").stat().st_size > 20_000

@@ -453,7 +453,12 @@ def plan_title(out: PipelineResult) -> str:
 
 
 def plan_figure(out: PipelineResult, style: Style = STYLE) -> "Figure":
-    """The figure of one planned mission (3D layout, or a top-view layout for a single flight level)."""
+    """The figure of one planned mission (3D layout, or a top-view layout for a single flight level; a site's
+    top view with longitude and latitude, ``uavgso.sites.plot``)."""
+    if not isinstance(out.problem, PlanningProblem):
+        from .sites.plot import site_figure
+
+        return site_figure(out, style)
     samples = sample_trajectory(out)
     fig = _flat_figure(out, samples, style) if is_flat(out.problem) else _figure_3d(out, samples, style)
     fig.suptitle(plan_title(out), fontsize=11)

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from .cost import CostWeights
-from .errors import MissionFileError, PlanningError
+from .errors import MissionFileError, PlanningError, UsageError
 from .geometry import World
 from .grid import BASE_BYTES_PER_POINT, VoxelGrid, build_grid
 from .spec import MissionSpec
@@ -61,6 +61,9 @@ def build_problem(spec: MissionSpec, *, bytes_per_point: float = BASE_BYTES_PER_
     ``bytes_per_point`` is the memory the grid and the intended planner need per grid point; a grid whose
     estimate exceeds ``grid.max_memory_mb`` is refused before anything large is allocated.
     """
+    if spec.is_site:
+        raise UsageError(f"{spec.name}: a site mission (building and no-fly obstacles) has no voxel grid for the "
+                         "paper's planners: plan it with planner anyangle")
     world = World.from_spec(spec)
     grid = build_grid(spec, world, bytes_per_point=bytes_per_point)
     start = np.array(spec.start, float)

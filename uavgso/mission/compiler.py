@@ -11,7 +11,8 @@ no per-waypoint acceptance radius (it uses ``WPNAV_RADIUS``): param2 still carri
 radius, and ``metadata["acceptance_radius_param"]`` names the parameter to set instead.
 
 The geofence is the map's x/y rectangle as one inclusion polygon (frame GLOBAL_INT for PX4, GLOBAL for
-ArduPilot, as each stores it). Fence items carry no altitude: the ceiling (bounds z max) is recorded in
+ArduPilot, as each stores it), and a site's no-fly zones as exclusion polygons and circles. Fence items
+carry no altitude: the ceiling (bounds z max) is recorded in
 ``MissionPlan.metadata["fence_alt_max_m"]`` and must be set as a parameter on the vehicle (PX4
 ``GF_MAX_VER_DIST``, ArduPilot ``FENCE_ALT_MAX``).
 """
@@ -140,7 +141,8 @@ def compile_mission(waypoints_enu: ArrayLike, spec: MissionSpec, *, autopilot: s
 
 def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: float = 0.0,
                   include_enu: ArrayLike | None = None) -> tuple[MissionItem, ...]:
-    """The map bounds' x/y rectangle, grown by ``margin_m``, as one 4-vertex inclusion polygon.
+    """The map bounds' x/y rectangle, grown by ``margin_m``, as one 4-vertex inclusion polygon; then, for a
+    site, its no-fly zones as exclusion polygons and circles (``uavgso.sites.fence``).
 
     ``include_enu`` (N, 3): points the rectangle is first widened to contain (e.g. where the vehicle
     takes off, when that is outside the map).
@@ -170,6 +172,10 @@ def compile_fence(spec: MissionSpec, autopilot: str | None = None, *, margin_m: 
                     x=round(la * 1e7), y=round(lo * 1e7), z=0.0,
                     current=1 if i == 0 else 0, autocontinue=0, mission_type=MissionType.FENCE))
         for i, (la, lo) in enumerate(zip(lat.tolist(), lon.tolist())))
+    if spec.is_site:  # and the site's no-fly zones, as exclusion polygons and circles
+        from ..sites.fence import exclusion_items
+
+        fence = renumber(fence + tuple(exclusion_items(spec, profile)))
     if len(fence) > profile.max_fence_items:
         raise UsageError(f"fence has {len(fence)} items, more than {profile.name} accepts ({profile.max_fence_items})")
     return fence
