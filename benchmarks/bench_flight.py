@@ -64,6 +64,12 @@ def mission(name: str) -> MissionSpec:
 
 def bitstar_length(world: World, start, goal, seconds: float, seed: int) -> float | None:
     """OMPL BIT* (path length objective) for ``seconds``, then simplified; None without an exact solution."""
+    pts = bitstar_route(world, start, goal, seconds, seed)
+    return None if pts is None else polyline_length(pts)
+
+
+def bitstar_route(world: World, start, goal, seconds: float, seed: int) -> np.ndarray | None:
+    """BIT*'s simplified route (its points, free by ``World.path_free``), or None (bitstar_length)."""
     from ompl import base as ob, geometric as og, util as ou
 
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
@@ -99,7 +105,7 @@ def bitstar_length(world: World, start, goal, seconds: float, seed: int) -> floa
     setup.simplifySolution(1.0)
     path = setup.getSolutionPath()
     pts = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
-    return polyline_length(pts) if world.path_free(pts) else None
+    return pts if world.path_free(pts) else None
 
 
 def leg_speed(u: np.ndarray, vehicle: VehicleSpec) -> float:

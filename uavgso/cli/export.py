@@ -28,8 +28,10 @@ examples:
 
 The .plan file opens in QGroundControl (mission, geofence); .waypoints (QGC WPL 110) in MAVProxy or
 Mission Planner and holds the mission only: home on line 0 for ArduPilot; for PX4 the mission from line 0,
-as MAVProxy saves it (the planned home in a comment). The fence ceiling is not a fence item: set
-GF_MAX_VER_DIST (PX4) or FENCE_ALT_MAX (ArduPilot) to the altitude printed in the summary. Nothing is
+as MAVProxy saves it (the planned home in a comment). The geofence is the map's bounds as an inclusion
+polygon and, for a site, its no-fly zones as exclusion polygons and circles. The fence ceiling is not a
+fence item: set GF_MAX_VER_DIST (PX4) or FENCE_ALT_MAX (ArduPilot) to the altitude printed in the summary
+(docs/frames-and-altitudes.md). Nothing is
 written unless every item is one a vehicle can hold (exit 2 names the item and field).
 """
 

@@ -14,10 +14,13 @@ examples:
   uavgso plot missions/map1.yaml -o map1.png
   uavgso plot missions/threats2d.yaml --seed 2 -o threats.svg
   uavgso plot missions/map2.yaml --history --planners mgso,mgso:paper,optimal --seeds 10 -o history.png
+  uavgso plot missions/sites/berlin.yaml -o berlin.png
 
 The plan figure shows a 3D view, the top/side/front projections, this run's best cost per iteration, and
 speed, acceleration and clearance over time against the vehicle's limits and the safety margin (a mission
-with a single flight level gets one large top view). --history plans the grid path only, with every
+with a single flight level gets one large top view). A site gets a top view in metres with longitude and
+latitude on the opposite axes (footprints by height, buildings above the ceiling outlined, no-fly zones
+hatched, the planned route, the waypoints and the trajectory) and its height along the way under the band. --history plans the grid path only, with every
 planner in --planners (NAME or NAME:VARIANT) for --seeds seeds counting up from --seed; planners that do
 not iterate (optimal, dijkstra) are drawn as horizontal reference lines.
 """

@@ -27,7 +27,7 @@ from ..flightpath import FlightPath
 from ..planners.base import PlanResult, PlanStatus
 from ..shorten import polyline_length, shorten
 from .problem import SiteProblem
-from .search import SEARCH_WEIGHT, site_route
+from .search import site_route
 
 
 class AnyAnglePlanner:
@@ -58,9 +58,9 @@ class AnyAnglePlanner:
         turns = max(len(pts) - 2, 0)
         cost = CostBreakdown(w.k1 * fuel + w.k2 * turns, fuel, turns, 0.0, 0.0, length)
         idx = np.rint((pts - problem.lo) / problem.step).astype(np.int64)
-        levels = [{"step_m": lv.step_m, "points": lv.points, "expanded": lv.expanded} for lv in route.levels]
-        params = {"weight": SEARCH_WEIGHT, "standoff_m": standoff, "levels": levels,
-                  "memory_estimate_mb": round(problem.memory_mb, 1)}
+        levels = [{"step_m": lv.step_m, "points": lv.points, "expanded": lv.expanded, "weight": lv.weight}
+                  for lv in route.levels]
+        params = {"standoff_m": standoff, "levels": levels, "memory_estimate_mb": round(problem.memory_mb, 1)}
         return PlanResult(PlanStatus.SUCCESS, self.name, self.variant, None, idx, pts, cost, route.expanded,
                           (cost.total,), time.perf_counter() - started, params)
 

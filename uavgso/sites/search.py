@@ -45,9 +45,11 @@ COARSE_POINTS = 2_000_000  # the coarse grid's size at most (whole map)
 #: bytes per grid point of a search: blocked (1), g and the heap's two keys (8 each), parent, heap slot and
 #: heap item (4 each)
 BYTES_PER_POINT = 37
-#: the searches' heuristic weight (weighted A*): routes at most about 1 % longer than the grid's shortest,
-#: for a fraction of the expansions (a plain heuristic floods every point nearly as good)
-SEARCH_WEIGHT = 1.01
+#: the searches' heuristic weights (weighted A*): routes at most about 1 % (3 %) longer than the grid's
+#: shortest, for a fraction of the expansions (a plain heuristic floods every point nearly as good); the fine
+#: search only refines the coarse one's way, which its shortening straightens anyway
+COARSE_WEIGHT = 1.01
+FINE_WEIGHT = 1.03
 _END_RADIUS = 3  # the start and the goal join a free point at most this many steps away per axis
 
 
@@ -311,23 +313,24 @@ class Level:
     points: int
     expanded: int
     route: FloatArray | None
+    weight: float
 
 
-def search_level(grid: BlockGrid, start: FloatArray, goal: FloatArray, obs: Obstacles,
-                 weight: float = SEARCH_WEIGHT) -> Level:
-    """Lazy Theta* on ``grid`` from the mission's start to its goal (the route framed by both)."""
+def search_level(grid: BlockGrid, start: FloatArray, goal: FloatArray, obs: Obstacles, weight: float) -> Level:
+    """Lazy Theta* on ``grid`` from the mission's start to its goal (the route framed by both), its heuristic
+    weighted by ``weight``."""
     blocked = mark_blocked(grid.slots, grid.dims, grid.origin, grid.step, obs.kernel)
     a, b = _end_address(grid, blocked, start, obs), _end_address(grid, blocked, goal, obs)
     if a < 0 or b < 0:
-        return Level(float(grid.step[0]), grid.n_points, 0, None)
+        return Level(float(grid.step[0]), grid.n_points, 0, None, weight)
     cells, expanded = lazy_theta(blocked, grid.slots, grid.dims, grid.table, grid.table_shape, grid.origin,
                                  grid.step, a, b, obs.kernel, weight)
     if cells.size == 0:
-        return Level(float(grid.step[0]), grid.n_points, int(expanded), None)
+        return Level(float(grid.step[0]), grid.n_points, int(expanded), None, weight)
     pts = np.vstack([start, grid.origin + grid.index(cells) * grid.step, goal])
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
-    return Level(float(grid.step[0]), grid.n_points, int(expanded), pts[keep])
+    return Level(float(grid.step[0]), grid.n_points, int(expanded), pts[keep], weight)
 
 
 def coarse_factor(dims: IntArray, limit: int = COARSE_POINTS) -> int:
@@ -384,7 +387,7 @@ def site_route(start: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArr
         return SiteRoute(np.vstack([start, goal]), ())
     dims = np.array(axis_counts(lo, hi, step), np.int64)
     k = coarse_factor(dims)
-    coarse = search_level(coarse_grid(lo, hi, step, k), start, goal, obs)
+    coarse = search_level(coarse_grid(lo, hi, step, k), start, goal, obs, COARSE_WEIGHT)
     if coarse.route is None:
         raise PlanningError(f"no route from the start to the goal on the {k * step[0]:g} m search grid "
                             "(obstacles, the bounds or the altitude band separate them)")
@@ -397,6 +400,6 @@ def site_route(start: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArr
         raise MissionFileError(f"grid: the fine search along the route would take {points:,} grid points at step "
                                f"{step.tolist()}, more than grid.max_memory_mb allows ({max_points:,}); use a "
                                "coarser step or raise the limit")
-    fine = search_level(BlockGrid.build(lo, step, dims, blocks), start, goal, obs)
+    fine = search_level(BlockGrid.build(lo, step, dims, blocks), start, goal, obs, FINE_WEIGHT)
     route = fine.route if fine.route is not None else coarse.route  # (never seen) the coarse route is free
     return SiteRoute(route, (coarse, fine))
