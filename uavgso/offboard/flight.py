@@ -373,11 +373,14 @@ class OffboardFlight:
         return self.report(self.stream_log)
 
     def _prepare(self) -> None:
-        """Everything before the stream: the frame (after arming and takeoff, with ``arm``), the vehicle's
-        limits, the setpoint phases, the corridor and its monitor."""
+        """Everything before the stream: the vehicle's limits (the trajectory re-timed to them), the frame
+        (after arming and takeoff, with ``arm``), the setpoint phases, the corridor and its monitor."""
         here = self._position(max(self.options.geo_timeout_s, self.options.stream.link_timeout_s))
         if self.options.check_accuracy:
             self._stage(check_position_accuracy(self.backend, self.spec.safety_margin_m))
+        # before the take-off: re-timing takes seconds (smooth), in which a hovering vehicle would wander
+        # from the position the lead-in starts at
+        self._apply_vehicle_limits()
         if self.options.arm:
             frame = self._arm_and_take_off(here)
             here = self._position(self.options.stream.link_timeout_s)
@@ -387,7 +390,6 @@ class OffboardFlight:
             frame = self._frame(here)
         self.frame = frame
         self._stage(f"frame: {frame.describe()}")
-        self._apply_vehicle_limits()
         self.phases = self._series(frame, here)
         self.corridor = self._corridor(frame, here)
         self.streamer.monitor = self._monitor(frame, self.corridor)
