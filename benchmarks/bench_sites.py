@@ -11,7 +11,8 @@ fresh processes:
 - ``plan``: in one process, after the imports, the stages of ``uavgso plan``: read the mission and its files,
   build the problem (with the memory guard's estimate), search (the coarse and fine levels), the flight path
   and the trajectory; the process's peak RSS (ru_maxrss) against the guard's estimate;
-- ``cli``: the wall time of ``uavgso plan MISSION`` as a user runs it (interpreter start and imports included);
+- ``cli``: the wall time of ``uavgso plan MISSION`` as a user runs it (interpreter start and imports included;
+  the median of three runs);
 - references, each shortened in the continuous map like the flight path: ``grid``, the same Lazy Theta* on
   one grid over the whole map at the finest step that fits ``--reference-points`` points, without the
   heuristic weight and without the fine level's tube; and OMPL's BIT* for ``--bit-seconds``, simplified,
@@ -165,11 +166,15 @@ def _child(*args: str, timeout: float = 1800.0) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def cli_wall(case: str) -> float:
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "uavgso", "plan", str(mission_file(case))], check=True,
-                   capture_output=True, cwd=ROOT)
-    return time.perf_counter() - t
+def cli_wall(case: str, runs: int = 3) -> float:
+    """The median wall time of ``uavgso plan`` on the case, over ``runs`` runs."""
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "uavgso", "plan", str(mission_file(case))], check=True,
+                       capture_output=True, cwd=ROOT)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
 
 
 def measure(case: str, points: int, seconds: float) -> dict:
@@ -193,7 +198,7 @@ def markdown(rows: list[dict]) -> str:
         return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
 
     out = ["| case | size (m) | buildings / no-fly | straight line | search grid (coarse / fine) | plan (s): "
-           "load, problem, search, flight path, trajectory = total | `uavgso plan` wall (s) | peak RSS (MB) | "
+           "load, problem, search, flight path, trajectory = total | `uavgso plan` wall (s, median of 3) | peak RSS (MB) | "
            "guard estimate (MB) | estimate / peak |",
            "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -168,7 +168,6 @@ def test_compiled_kernels_agree_with_the_reference(margin):
     ref = world.segments_free(a, b)
     assert not np.any(fast & ~ref)  # what the kernels call free is free
     assert np.mean(fast == ref) > 0.999
-    assert not np.any(Obstacles.from_world(world).points_free(a) & ~world.points_free(a))
     raw = Obstacles.from_world(world, raw=True)
     assert np.allclose(raw.distance(a[:2000]), world.clearance(a[:2000]), atol=1e-9)
 
@@ -273,3 +272,24 @@ def test_plot_draws_a_site_top_view_with_lon_lat_axes(site, tmp_path):
     labels = {ax.get_xlabel() for ax in axes} | {ax.get_ylabel() for ax in axes}
     assert {"x east [m]", "longitude [deg] (along y = 0)", "latitude [deg] (along x = 0)"} <= labels
     assert save_figure(fig, tmp_path / "site.png").stat().st_size > 20_000
+
+
+def test_a_passage_narrower_than_the_coarse_step_is_found_at_half_the_step():
+    from shapely.geometry import Polygon, box
+
+    # a full-height wall across the map with one bending corridor, 1.6 m wide (1.2 m free of the margin):
+    # no point of the 2 m coarse grid lies in it, and no line of sight runs through its bend
+    corridor = Polygon([(125, 100), (150.5, 100), (150.5, 120), (175, 120), (175, 121.6), (148.9, 121.6),
+                        (148.9, 101.6), (125, 101.6)])
+    wall = box(130, 0, 170, 300).difference(corridor)  # two pieces, south and north of the corridor
+    spec = parse_mission({"name": "corridor", "home": {"lat_deg": 0, "lon_deg": 0},
+                          "bounds": {"min": [0, 0, 0], "max": [300, 300, 30]}, "grid": {"step_m": 1},
+                          "safety_margin_m": 0.2, "start": [100, 100.8, 10], "goal": [200, 120.8, 10],
+                          "obstacles": [{"type": "no_fly", "polygon": list(map(list, part.exterior.coords))}
+                                        for part in wall.geoms],
+                          "flight": {"standoff_m": 0.0}})
+    out = run_pipeline(spec)
+    steps = [lv["step_m"] for lv in out.result.params["levels"]]
+    assert steps == [2.0, 1.0]  # the coarse search failed at 2 m and found the corridor at 1 m
+    assert out.problem.world.path_free(out.waypoints)
+    assert np.allclose(out.waypoints[[0, -1]], [spec.start, spec.goal])

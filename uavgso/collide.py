@@ -71,7 +71,7 @@ class Obstacles:
 
     @classmethod
     def _build(cls, world: World, raw: bool) -> "Obstacles":
-        kind, shape, aabb, edges = [], [], [], [np.zeros((0, 4))]
+        kind, shape, aabb, edges = [], [], [], []
         for s in (world.solids if raw else world.inflated):
             if isinstance(s, Box):
                 kind.append(BOX)
@@ -82,11 +82,9 @@ class Obstacles:
             elif hasattr(s, "edges"):  # a uavgso.sites.prisms.Prism
                 kind.append(PRISM)
                 shape.append([s.z0, s.z1, 0.0, 0.0, 0.0, 0.0])
-                edges.append(s.edges())
             else:  # pragma: no cover - World only holds boxes, cylinders and prisms
                 raise TypeError(f"unknown solid {s!r}")
-            if kind[-1] != PRISM:
-                edges.append(np.zeros((0, 4)))
+            edges.append(s.edges() if kind[-1] == PRISM else np.zeros((0, 4)))
             pad = _TOL + PAD_M
             aabb.append(np.concatenate([np.asarray(s.lo, float) - pad, np.asarray(s.hi, float) + pad]))
         box = np.array(aabb, float).reshape(-1, 6)
@@ -100,11 +98,11 @@ class Obstacles:
         counts = np.bincount(pairs[:, 0], minlength=int(np.prod(bin_shape)))
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         items = pairs[:, 1].astype(np.int64)
-        edge_start = np.concatenate([[0], np.cumsum([len(e) for e in edges[1:]])]).astype(np.int64)
+        edge_start = np.concatenate([[0], np.cumsum([len(e) for e in edges])]).astype(np.int64)
         return cls(np.array(kind, np.int64), np.array(shape, float).reshape(-1, 6), box,
                    np.concatenate([lo, hi]).astype(float), size, bin_shape, start, items,
                    np.zeros(len(box), np.int64), np.zeros(1, np.int64),
-                   np.ascontiguousarray(np.concatenate(edges), float), edge_start)
+                   np.ascontiguousarray(np.concatenate(edges or [np.zeros((0, 4))]), float), edge_start)
 
     @property
     def kernel(self) -> tuple:
@@ -121,10 +119,6 @@ class Obstacles:
     def distance(self, p: FloatArray) -> FloatArray:
         """Distance from each point to the nearest obstacle (``World.clearance`` for raw obstacles)."""
         return min_distance(np.ascontiguousarray(np.atleast_2d(p), float), self.kernel)
-
-    def points_free(self, p: FloatArray) -> NDArray[np.bool_]:
-        """The kernels' answer for points (the contract of ``World.points_free``)."""
-        return batch_points_free(np.ascontiguousarray(np.atleast_2d(p), float), self.kernel)
 
 
 def _bin_pairs(first: IntArray, last: IntArray, bin_shape: IntArray) -> IntArray:
@@ -425,39 +419,4 @@ def min_distance(p, geo):
                 if _box_distance2(aabb[k], x, y, z) < best * best:
                     best = min(best, _obstacle_distance(k, x, y, z, geo))
         out[i] = best
-    return out
-
-
-@njit(cache=True)
-def point_free(x, y, z, geo):
-    """Whether the point is in the bounds and outside every obstacle (grown by the kernels' tolerance)."""
-    bounds, size, nb = geo[3], geo[4], geo[5]
-    if not in_bounds(x, y, z, bounds):
-        return False
-    kind, shape, aabb, start, items, edges, edge_start = geo[0], geo[1], geo[2], geo[6], geo[7], geo[10], geo[11]
-    cx = min(max(int(math.floor((x - bounds[0]) / size)), 0), nb[0] - 1)
-    cy = min(max(int(math.floor((y - bounds[1]) / size)), 0), nb[1] - 1)
-    cz = min(max(int(math.floor((z - bounds[2]) / size)), 0), nb[2] - 1)
-    b = (cx * nb[1] + cy) * nb[2] + cz
-    for j in range(start[b], start[b + 1]):
-        k = items[j]
-        box = aabb[k]
-        if x < box[0] or x > box[3] or y < box[1] or y > box[4] or z < box[2] or z > box[5]:
-            continue
-        s = shape[k]
-        if kind[k] == BOX:
-            return False  # inside the padded box is inside the grown box
-        if kind[k] == CYLINDER:
-            if math.hypot(x - s[0], y - s[1]) <= s[2] + _TOL:
-                return False
-        elif footprint_distance(x, y, edges, edge_start[k], edge_start[k + 1]) <= _TOL:
-            return False
-    return True
-
-
-@njit(cache=True)
-def batch_points_free(p, geo):
-    out = np.empty(len(p), np.bool_)
-    for i in range(len(p)):
-        out[i] = point_free(p[i, 0], p[i, 1], p[i, 2], geo)
     return out

@@ -99,7 +99,7 @@ def solve(spec: MissionSpec, planner: str | None = None, seed: int | None = None
     return dataclasses.replace(result, seed=seed)
 
 
-def smooth(spec: MissionSpec, problem: PlanningProblem, result: PlanResult) -> PipelineResult:
+def smooth(spec: MissionSpec, problem: "PlanningProblem | SiteProblem", result: PlanResult) -> PipelineResult:
     """Flight path and trajectory for a planned path (``spec.flight.path`` and ``spec.flight.trajectory``);
     raise PlanningError if the path does not arrive."""
     if not result.reached:

@@ -5,7 +5,8 @@ per point: it does not fit. So the search runs twice, on grids stored as 8 x 8 x
 exist (``BlockGrid``):
 
 1. **coarse**: every block of a grid k times coarser than ``grid.step`` (the smallest k with at most
-   ``COARSE_POINTS`` points), over the whole map;
+   ``COARSE_POINTS`` points), over the whole map; where it finds no way (a passage narrower than its step),
+   again at half the step, while that fits the memory;
 2. **fine**: at ``grid.step``, only the blocks within ``tube_m`` of the coarse route (its polyline,
    shortened in the continuous map first), so that the route can still shift to a passage or a roof the
    coarse grid could not resolve.
@@ -387,12 +388,22 @@ def site_route(start: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArr
         return SiteRoute(np.vstack([start, goal]), ())
     dims = np.array(axis_counts(lo, hi, step), np.int64)
     k = coarse_factor(dims)
-    coarse = search_level(coarse_grid(lo, hi, step, k), start, goal, obs, COARSE_WEIGHT)
+    tried = []
+    while True:  # a passage narrower than the coarse step: the coarse search again at half the step
+        grid = coarse_grid(lo, hi, step, k)
+        if tried and max_points is not None and grid.n_points > max_points:
+            break
+        coarse = search_level(grid, start, goal, obs, COARSE_WEIGHT)
+        tried.append(coarse)
+        if coarse.route is not None or k == 1:
+            break
+        k = max(1, k // 2)
     if coarse.route is None:
-        raise PlanningError(f"no route from the start to the goal on the {k * step[0]:g} m search grid "
-                            "(obstacles, the bounds or the altitude band separate them)")
+        steps = ", ".join(f"{lv.step_m:g}" for lv in tried)
+        raise PlanningError(f"no route from the start to the goal on the {steps} m search grids (obstacles, the "
+                            "bounds or the altitude band separate them)")
     if k == 1:
-        return SiteRoute(coarse.route, (coarse,))
+        return SiteRoute(coarse.route, tuple(tried))
     axis = shorten(coarse.route, world)
     blocks = tube_blocks(dims, lo, step, axis, TUBE_STEPS * k * float(np.max(step)))
     points = int(blocks.sum()) * _CELLS
@@ -402,4 +413,4 @@ def site_route(start: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArr
                                "coarser step or raise the limit")
     fine = search_level(BlockGrid.build(lo, step, dims, blocks), start, goal, obs, FINE_WEIGHT)
     route = fine.route if fine.route is not None else coarse.route  # (never seen) the coarse route is free
-    return SiteRoute(route, (coarse, fine))
+    return SiteRoute(route, (*tried, fine))
