@@ -163,15 +163,15 @@ def test_ardupilot_plan_imports_with_home_at_seq0(ardupilot_heartbeat: MissionRa
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_site_plan_with_its_fences_imports(generic_autopilot: MissionRaw, tmp_path: Path, autopilot: str) -> None:
-    """A site with a .plan fence (an inclusion polygon, an exclusion circle) and a GeoJSON no-fly zone: the
-    exported .plan holds the bounds' inclusion polygon, the no-fly polygons (the area outside the inclusion
-    fence in pieces without holes) and the circle, and MAVSDK's importer gives exactly those fence items."""
+    """The shipped site with a .plan fence (an inclusion polygon, an exclusion circle) and a GeoJSON no-fly
+    zone (missions/sites/fenced, around the SITL home): the exported .plan holds the bounds' inclusion polygon,
+    the no-fly polygons (the area outside the inclusion fence in pieces without holes) and the circle, and
+    MAVSDK's importer gives exactly those fence items."""
     from uavgso.mission.items import MavCmd
     from uavgso.pipeline import run_pipeline
-    from uavgso.sites.testing import write_sample_site
     from uavgso.spec import load_mission
 
-    spec = load_mission(write_sample_site(tmp_path / "site"))
+    spec = load_mission(Path(__file__).resolve().parents[1] / "missions" / "sites" / "fenced" / "site.yaml")
     plan = compile_plan(run_pipeline(spec).waypoints, spec, autopilot=autopilot)
     commands = [item.command for item in plan.fence]
     assert commands.count(MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION) == 4

@@ -82,11 +82,11 @@ def site_flight_path(problem: SiteProblem, result: PlanResult, mode: str) -> Fli
 
 def trajectory_resolution(length_m: float) -> dict[str, float]:
     """How finely the trajectory of a flight path this long is tabulated, stepped and sampled: the defaults
-    (1 cm tables, 20 ms steps, 2 cm samples) up to 80-200 m, growing with the length to 25 cm tables, 0.2 s
-    steps and 25 cm samples at 2 km (at the defaults a 3 km flight takes the time law tens of seconds). The
+    (1 cm tables, 20 ms steps, 2 cm samples) up to some 300 m, growing with the length to 25 cm tables, 0.2 s
+    steps and 25 cm samples at 3 km (at the defaults a 3 km flight takes the time law tens of seconds). The
     clearance check keeps its bound: the curve within 1 mm of the tested chords between samples. (Coarser
-    still saves little more and can bring corners to rest: on the 500 m city, tables at 16 cm and steps of
-    0.13 s gave 89.9 s against 85.8 s.)"""
-    return {"table_step_m": float(np.clip(length_m / 8_000.0, 0.01, 0.25)),
-            "dt_s": float(np.clip(length_m / 10_000.0, 0.02, 0.2)),
-            "sample_spacing_m": float(np.clip(length_m / 4_000.0, 0.02, 0.25))}
+    saves a second and can bring corners to rest: on the 500 m city, length / 8000 for the tables and
+    / 10000 for the steps gave a trajectory of 89.9 s against 85.4 s.)"""
+    return {"table_step_m": float(np.clip(length_m / 12_000.0, 0.01, 0.25)),
+            "dt_s": float(np.clip(length_m / 15_000.0, 0.02, 0.2)),
+            "sample_spacing_m": float(np.clip(length_m / 12_000.0, 0.02, 0.25))}

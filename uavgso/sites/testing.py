@@ -31,44 +31,46 @@ GOAL_ENU = (200.0, 0.0, 12.0)
 CEILING_M = 60.0
 
 
-def lonlat(points: Any) -> list[list[float]]:
-    """ENU (x, y) points around HOME as [lon, lat] positions."""
+def lonlat(points: Any, home: Home = HOME) -> list[list[float]]:
+    """ENU (x, y) points around ``home`` as [lon, lat] positions."""
     xy = np.asarray(points, float)
-    lat, lon, _ = enu_to_geodetic(np.column_stack([xy, np.zeros(len(xy))]), HOME)
+    lat, lon, _ = enu_to_geodetic(np.column_stack([xy, np.zeros(len(xy))]), home)
     return np.column_stack([lon, lat]).tolist()
 
 
-def latlon(x: float, y: float) -> tuple[float, float]:
-    lat, lon, _ = enu_to_geodetic(np.array([[x, y, 0.0]]), HOME)
+def latlon(x: float, y: float, home: Home = HOME) -> tuple[float, float]:
+    lat, lon, _ = enu_to_geodetic(np.array([[x, y, 0.0]]), home)
     return float(lat[0]), float(lon[0])
 
 
-def rect(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
+def rect(x0: float, y0: float, x1: float, y1: float, home: Home = HOME) -> list[list[float]]:
     """A closed counter-clockwise ring as [lon, lat] positions."""
-    return lonlat([(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)])
+    return lonlat([(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)], home)
 
 
 def feature(rings: list, props: dict[str, Any], fid: str, kind: str = "Polygon") -> dict[str, Any]:
     return {"type": "Feature", "id": fid, "geometry": {"type": kind, "coordinates": rings}, "properties": props}
 
 
-def buildings_doc() -> dict[str, Any]:
+def buildings_doc(home: Home = HOME) -> dict[str, Any]:
     return {"type": "FeatureCollection", "features": [
-        feature([rect(40, -15, 60, 15)], {"height": 15}, "low-1"),
-        feature([rect(100, -40, 115, 40)], {"height": "100 m"}, "tower-1"),
-        feature([rect(140, -60, 180, -20), rect(150, -50, 170, -30)[::-1]], {"building:levels": "4"}, "court-1"),
-        feature([[rect(20, 40, 30, 50)], [rect(35, 40, 45, 50)]], {"height": 8.0}, "pair-1", "MultiPolygon"),
+        feature([rect(40, -15, 60, 15, home)], {"height": 15}, "low-1"),
+        feature([rect(100, -40, 115, 40, home)], {"height": "100 m"}, "tower-1"),
+        feature([rect(140, -60, 180, -20, home), rect(150, -50, 170, -30, home)[::-1]], {"building:levels": "4"},
+                "court-1"),
+        feature([[rect(20, 40, 30, 50, home)], [rect(35, 40, 45, 50, home)]], {"height": 8.0}, "pair-1",
+                "MultiPolygon"),
     ]}
 
 
-def nofly_doc() -> dict[str, Any]:
-    return {"type": "FeatureCollection", "features": [feature([rect(150, 20, 170, 40)], {}, "zone-1")]}
+def nofly_doc(home: Home = HOME) -> dict[str, Any]:
+    return {"type": "FeatureCollection", "features": [feature([rect(150, 20, 170, 40, home)], {}, "zone-1")]}
 
 
-def fence_plan() -> MissionPlan:
+def fence_plan(home: Home = HOME) -> MissionPlan:
     """A .plan with no mission, an exclusion circle (r 10 m at x 70, y 45) and an inclusion pentagon."""
     def item(cmd: int, x: float, y: float, param1: float) -> MissionItem:
-        lat, lon = latlon(x, y)
+        lat, lon = latlon(x, y, home)
         return MissionItem(seq=0, frame=MavFrame.GLOBAL_INT, command=cmd, param1=param1, param2=0.0, param3=0.0,
                            param4=0.0, x=round(lat * 1e7), y=round(lon * 1e7), autocontinue=0,
                            mission_type=MissionType.FENCE)
@@ -78,15 +80,15 @@ def fence_plan() -> MissionPlan:
     fence.append(item(MavCmd.NAV_FENCE_CIRCLE_EXCLUSION, 70, 45, 10.0))
     fence = [MissionItem(**{**{f: getattr(it, f) for f in it.__slots__}, "seq": k, "current": int(k == 0)})
              for k, it in enumerate(fence)]
-    return MissionPlan(mission=(), fence=tuple(fence), home=GeoPoint(HOME.lat_deg, HOME.lon_deg, HOME.alt_amsl_m))
+    return MissionPlan(mission=(), fence=tuple(fence), home=GeoPoint(home.lat_deg, home.lon_deg, home.alt_amsl_m))
 
 
-def mission_doc() -> dict[str, Any]:
-    slat, slon = latlon(*START_ENU[:2])
-    glat, glon = latlon(*GOAL_ENU[:2])
+def mission_doc(home: Home = HOME) -> dict[str, Any]:
+    slat, slon = latlon(*START_ENU[:2], home)
+    glat, glon = latlon(*GOAL_ENU[:2], home)
     return {
         "name": "sample-site",
-        "home": {"lat_deg": HOME.lat_deg, "lon_deg": HOME.lon_deg, "alt_amsl_m": HOME.alt_amsl_m},
+        "home": {"lat_deg": home.lat_deg, "lon_deg": home.lon_deg, "alt_amsl_m": home.alt_amsl_m},
         "obstacles_from": [{"geojson": "buildings.geojson", "height_property": "height"},
                            {"geojson": "nofly.geojson", "kind": "no_fly"},
                            {"plan_fence": "site.plan"}],
@@ -101,16 +103,16 @@ def mission_doc() -> dict[str, Any]:
 
 
 def write_sample_site(directory: str | Path, *, mission: dict[str, Any] | None = None,
-                      buildings: Any = None, nofly: Any = None, plan: str | None = None) -> Path:
-    """Write the sample site's four files into ``directory`` (any of them replaced by the arguments: a
-    document, or text as it is) and return the mission file's path."""
+                      buildings: Any = None, nofly: Any = None, plan: str | None = None, home: Home = HOME) -> Path:
+    """Write the sample site's four files, drawn around ``home``, into ``directory`` (any of them replaced by
+    the arguments: a document, or text as it is) and return the mission file's path."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    texts = {"buildings.geojson": buildings_doc() if buildings is None else buildings,
-             "nofly.geojson": nofly_doc() if nofly is None else nofly}
+    texts = {"buildings.geojson": buildings_doc(home) if buildings is None else buildings,
+             "nofly.geojson": nofly_doc(home) if nofly is None else nofly}
     for name, doc in texts.items():
         (directory / name).write_text(doc if isinstance(doc, str) else json.dumps(doc))
-    (directory / "site.plan").write_text(plan_to_json(fence_plan()) if plan is None else plan)
+    (directory / "site.plan").write_text(plan_to_json(fence_plan(home)) if plan is None else plan)
     path = directory / "site.yaml"
-    path.write_text(yaml.safe_dump(mission_doc() if mission is None else mission, sort_keys=False))
+    path.write_text(yaml.safe_dump(mission_doc(home) if mission is None else mission, sort_keys=False))
     return path
