@@ -18,6 +18,9 @@ fresh processes:
   heuristic weight and without the fine level's tube; and OMPL's BIT* for ``--bit-seconds``, simplified,
   with the compiled exact segment test as its motion validator (bench extra).
 
+``--cases boxes-200 boxes-500 boxes-1k``: maps like the issue's dense ones (200 m x 200 m x 50 m and 500 m x 500 m x
+60 m at 0.5 m, 1 km x 1 km x 100 m at 1 m; 200 random boxes, seed 0), planned by ``anyangle``.
+
 The straight line between start and goal is classed as ``free``, ``over`` (blocked only by buildings whose
 inflated tops are below the ceiling: the target is 1.10 x its length) or ``around`` (blocked by a no-fly zone
 or a tower above the ceiling: the target is 1.05 x the best reference).
@@ -44,6 +47,26 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "sites"
 CITY_SIZES = {"city-250": 250.0, "city-500": 500.0, "city-1k": 1000.0, "city-2k": 2000.0}
 CASES = ["sample", *CITY_SIZES, "berlin"]
+#: maps like the issue's dense ones (L x L x H m at a step, 200 random boxes), planned by anyangle
+BOXES = {"boxes-200": (200.0, 50.0, 0.5), "boxes-500": (500.0, 60.0, 0.5), "boxes-1k": (1000.0, 100.0, 1.0)}
+
+
+def boxes_mission(case: str) -> dict:
+    """200 boxes (seed 0), 1-6 % of the side wide, 20-120 % of the height tall (capped at it), start and goal
+    near opposite corners; a margin of one grid step."""
+    side, height, step = BOXES[case]
+    rng = np.random.default_rng(0)
+    obstacles = []
+    for _ in range(200):
+        c, size = rng.uniform(0.05 * side, 0.95 * side, 2), rng.uniform(0.01 * side, 0.06 * side, 2)
+        top = min(float(rng.uniform(0.2 * height, 1.2 * height)), height)
+        obstacles.append({"type": "box", "min": [float(c[0] - size[0] / 2), float(c[1] - size[1] / 2), 0.0],
+                          "max": [float(c[0] + size[0] / 2), float(c[1] + size[1] / 2), top]})
+    return {"name": case, "home": {"lat_deg": 47.4, "lon_deg": 8.5}, "bounds": {"min": [0, 0, 0],
+            "max": [side, side, height]}, "grid": {"step_m": step}, "safety_margin_m": step, "obstacles": obstacles,
+            "start": [0.02 * side, 0.02 * side, 0.1 * height], "goal": [0.98 * side, 0.98 * side, 0.2 * height],
+            "planner": {"algorithm": "anyangle"}, "vehicle": {"cruise_speed_m_s": 10.0, "max_speed_m_s": 12.0,
+                                                              "max_accel_m_s2": 3.0}}
 
 
 def mission_file(case: str) -> Path:
@@ -59,6 +82,11 @@ def mission_file(case: str) -> Path:
     from uavgso.spec import parse_mission
 
     path = OUT / f"{case}.yaml"
+    if case in BOXES and not path.exists():
+        from uavgso.spec import dump_mission
+
+        OUT.mkdir(parents=True, exist_ok=True)
+        path.write_text(dump_mission(parse_mission(boxes_mission(case), case)))
     if not path.exists():
         OUT.mkdir(parents=True, exist_ok=True)
         spec = parse_mission(city(np.random.default_rng(0), 0, size_m=CITY_SIZES[case]), case)
@@ -230,7 +258,8 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--cases", nargs="+", default=CASES, choices=CASES)
+    p.add_argument("--cases", nargs="+", default=CASES, choices=[*CASES, *BOXES],
+                   help="cases (default: the sites; boxes-200, boxes-500, boxes-1k: maps like the issue's dense ones)")
     p.add_argument("--reference-points", type=int, default=20_000_000,
                    help="grid points of the grid reference (default 20 M: about 0.8 GB)")
     p.add_argument("--bit-seconds", type=float, default=20.0, help="BIT*'s time (0: no BIT* reference)")

@@ -160,30 +160,17 @@ def _box_hit(a, d, s):
     return t0 <= t1
 
 
-@njit(cache=True)
-def _cylinder_hit(a, d, s):
-    cx, cy, r, z0, z1 = s[0], s[1], s[2], s[3], s[4]
-    lo, hi = z0 - _TOL, z1 + _TOL
+@njit(cache=True, inline="always")
+def _z_clip(a, d, lo, hi):
+    """The part [t0, t1] of the segment a + t d (0 <= t <= 1) with lo <= z <= hi (none when t0 > t1)."""
     dz = d[2]
     if abs(dz) < 1e-15:
         if a[2] < lo or a[2] > hi:
-            return False
-        t0, t1 = 0.0, 1.0
-    else:
-        ta = (lo - a[2]) / dz
-        tb = (hi - a[2]) / dz
-        t0 = max(0.0, min(ta, tb))
-        t1 = min(1.0, max(ta, tb))
-        if t0 > t1:
-            return False
-    p0x, p0y = a[0] + t0 * d[0], a[1] + t0 * d[1]
-    p1x, p1y = a[0] + t1 * d[0], a[1] + t1 * d[1]
-    ex, ey = p1x - p0x, p1y - p0y
-    dd = ex * ex + ey * ey
-    t = ((cx - p0x) * ex + (cy - p0y) * ey) / dd if dd > 0 else 0.0
-    t = min(max(t, 0.0), 1.0)
-    qx, qy = p0x + t * ex - cx, p0y + t * ey - cy
-    return math.sqrt(qx * qx + qy * qy) <= r + _TOL
+            return 1.0, 0.0
+        return 0.0, 1.0
+    ta = (lo - a[2]) / dz
+    tb = (hi - a[2]) / dz
+    return max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
 
 
 @njit(cache=True, inline="always")
@@ -195,6 +182,16 @@ def _point_segment(px, py, x0, y0, x1, y1):
     t = min(max(t, 0.0), 1.0)
     qx, qy = x0 + t * ex - px, y0 + t * ey - py
     return math.sqrt(qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def _cylinder_hit(a, d, s):
+    t0, t1 = _z_clip(a, d, s[3] - _TOL, s[4] + _TOL)
+    if t0 > t1:
+        return False
+    p0x, p0y = a[0] + t0 * d[0], a[1] + t0 * d[1]
+    p1x, p1y = a[0] + t1 * d[0], a[1] + t1 * d[1]
+    return _point_segment(s[0], s[1], p0x, p0y, p1x, p1y) <= s[2] + _TOL
 
 
 @njit(cache=True, inline="always")
@@ -237,19 +234,9 @@ def footprint_distance(x, y, edges, e0, e1):
 
 @njit(cache=True)
 def _prism_hit(a, d, s, box, edges, e0, e1):
-    lo, hi = s[0] - _TOL, s[1] + _TOL
-    dz = d[2]
-    if abs(dz) < 1e-15:
-        if a[2] < lo or a[2] > hi:
-            return False
-        t0, t1 = 0.0, 1.0
-    else:
-        ta = (lo - a[2]) / dz
-        tb = (hi - a[2]) / dz
-        t0 = max(0.0, min(ta, tb))
-        t1 = min(1.0, max(ta, tb))
-        if t0 > t1:
-            return False
+    t0, t1 = _z_clip(a, d, s[0] - _TOL, s[1] + _TOL)
+    if t0 > t1:
+        return False
     p0x, p0y = a[0] + t0 * d[0], a[1] + t0 * d[1]
     p1x, p1y = a[0] + t1 * d[0], a[1] + t1 * d[1]
     x0, x1 = min(p0x, p1x) - _TOL, max(p0x, p1x) + _TOL
@@ -379,42 +366,60 @@ def _box_distance2(box, x, y, z):
 
 
 @njit(cache=True)
+def near_box(lo, hi, geo, out):
+    """The obstacles listed in the bins that the box [lo, hi] overlaps whose padded bounding boxes overlap it
+    too, each once: their indices go to ``out[:n]``; returns n."""
+    aabb, bounds, size, nb = geo[2], geo[3], geo[4], geo[5]
+    start, items, stamp, query = geo[6], geo[7], geo[8], geo[9]
+    query[0] += 1
+    qid = query[0]
+    b0 = np.empty(3, np.int64)
+    b1 = np.empty(3, np.int64)
+    for ax in range(3):
+        b0[ax] = min(max(int(math.floor((lo[ax] - bounds[ax]) / size)), 0), nb[ax] - 1)
+        b1[ax] = min(max(int(math.floor((hi[ax] - bounds[ax]) / size)), 0), nb[ax] - 1)
+    n = 0
+    for cx in range(b0[0], b1[0] + 1):
+        for cy in range(b0[1], b1[1] + 1):
+            for cz in range(b0[2], b1[2] + 1):
+                b = (cx * nb[1] + cy) * nb[2] + cz
+                for j in range(start[b], start[b + 1]):
+                    k = items[j]
+                    if stamp[k] == qid:
+                        continue
+                    stamp[k] = qid
+                    box = aabb[k]
+                    if not (box[3] < lo[0] or box[0] > hi[0] or box[4] < lo[1] or box[1] > hi[1]
+                            or box[5] < lo[2] or box[2] > hi[2]):
+                        out[n] = k
+                        n += 1
+    return n
+
+
+@njit(cache=True)
 def min_distance(p, geo):
     """Per point, the Euclidean distance to the nearest obstacle (0 inside; inf without obstacles).
 
-    First the obstacles listed in the 27 bins around the point's: every other obstacle lies beyond the faces
-    of those bins (on a side where they reach the map's edge, the edge bins list whatever lies beyond), so a
-    distance no larger than the nearest such face is the answer; else every obstacle is tried. An obstacle
-    whose padded bounding box is no nearer than the best so far is skipped (it cannot be nearer)."""
-    aabb, bounds, size, nb, start, items, stamp, query = geo[2], geo[3], geo[4], geo[5], geo[6], geo[7], \
-        geo[8], geo[9]
+    First the obstacles whose padded bounding boxes come within a bin's size of the point (``near_box``):
+    every other one is farther than that, so a distance no larger is the answer; else every obstacle is
+    tried. An obstacle whose padded bounding box is no nearer than the best so far is skipped (it cannot be
+    nearer)."""
+    aabb, size = geo[2], geo[4]
     n = len(geo[0])
     out = np.full(len(p), np.inf)
-    c = np.empty(3, np.int64)
+    near = np.empty(n, np.int64)
+    lo = np.empty(3)
+    hi = np.empty(3)
     for i in range(len(p)):
         x, y, z = p[i, 0], p[i, 1], p[i, 2]
-        best = np.inf
-        reach = np.inf
         for ax in range(3):
-            c[ax] = min(max(int(math.floor((p[i, ax] - bounds[ax]) / size)), 0), nb[ax] - 1)
-            if c[ax] > 0:
-                reach = min(reach, p[i, ax] - (bounds[ax] + (c[ax] - 1) * size))
-            if c[ax] < nb[ax] - 1:
-                reach = min(reach, bounds[ax] + (c[ax] + 2) * size - p[i, ax])
-        query[0] += 1
-        qid = query[0]
-        for bx in range(max(c[0] - 1, 0), min(c[0] + 2, nb[0])):
-            for by in range(max(c[1] - 1, 0), min(c[1] + 2, nb[1])):
-                for bz in range(max(c[2] - 1, 0), min(c[2] + 2, nb[2])):
-                    b = (bx * nb[1] + by) * nb[2] + bz
-                    for j in range(start[b], start[b + 1]):
-                        k = items[j]
-                        if stamp[k] == qid:
-                            continue
-                        stamp[k] = qid
-                        if _box_distance2(aabb[k], x, y, z) < best * best:
-                            best = min(best, _obstacle_distance(k, x, y, z, geo))
-        if not best <= reach:
+            lo[ax], hi[ax] = p[i, ax] - size, p[i, ax] + size
+        best = np.inf
+        for j in range(near_box(lo, hi, geo, near)):
+            k = near[j]
+            if _box_distance2(aabb[k], x, y, z) < best * best:
+                best = min(best, _obstacle_distance(k, x, y, z, geo))
+        if not best <= size:
             for k in range(n):
                 if _box_distance2(aabb[k], x, y, z) < best * best:
                     best = min(best, _obstacle_distance(k, x, y, z, geo))

@@ -23,7 +23,8 @@ from shapely.geometry import Polygon, box
 
 from ..errors import MissionFileError
 from ..geo import geodetic_to_enu
-from ..spec import (Bounds, GeodeticPoint, GeoJsonSource, MissionSpec, NoFlySpec, PlannerSpec, PrismSpec, Vec3)
+from ..spec import (Bounds, BoxSpec, CylinderSpec, GeodeticPoint, GeoJsonSource, MissionSpec, NoFlySpec, PlannerSpec,
+                    PrismSpec, Vec3)
 from .geojson import read_geojson
 from .planfence import read_plan_fence
 from .prisms import footprint, polygon_problem
@@ -62,9 +63,9 @@ def _xy_extent(obstacles: list, points: list[Vec3]) -> tuple[np.ndarray, np.ndar
         elif isinstance(ob, NoFlySpec):
             xy.append(np.asarray(ob.polygon, float) if ob.polygon is not None else
                       np.asarray(ob.center, float) + ob.radius_m * np.array([[-1, -1], [1, 1]]))
-        elif hasattr(ob, "min"):
+        elif isinstance(ob, BoxSpec):
             xy.append(np.array([ob.min[:2], ob.max[:2]], float))
-        elif hasattr(ob, "center"):
+        else:  # a cylinder or a threat area
             xy.append(np.asarray(ob.center, float) + ob.radius_m * np.array([[-1, -1], [1, 1]]))
     allxy = np.concatenate(xy)
     return allxy.min(axis=0), allxy.max(axis=0)
@@ -73,8 +74,8 @@ def _xy_extent(obstacles: list, points: list[Vec3]) -> tuple[np.ndarray, np.ndar
 def _z_range(spec: MissionSpec, obstacles: list, points: list[Vec3]) -> tuple[float, float]:
     if spec.altitude is not None:
         return spec.altitude.min_height_m, spec.altitude.max_height_m
-    tops = [ob.z[1] for ob in obstacles if isinstance(ob, PrismSpec)]
-    tops += [ob.max[2] for ob in obstacles if hasattr(ob, "max")]
+    tops = [ob.z[1] for ob in obstacles if isinstance(ob, (PrismSpec, CylinderSpec))]
+    tops += [ob.max[2] for ob in obstacles if isinstance(ob, BoxSpec)]
     return 0.0, max(tops + [p[2] for p in points]) + AUTO_HEADROOM_M
 
 

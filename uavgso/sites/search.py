@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from ..collide import BOX, CYLINDER, PAD_M, Obstacles, footprint_distance, in_bounds, segment_free
+from ..collide import BOX, CYLINDER, PAD_M, Obstacles, footprint_distance, in_bounds, near_box, segment_free
 from ..geometry import EPS
 from ..errors import MissionFileError, PlanningError
 from ..grid import axis_counts
@@ -144,12 +144,12 @@ def _z_cells(z0, z1, oz, sz, bz):
 @njit(cache=True)
 def mark_blocked(slots, dims, origin, step, geo):
     """blocked[address]: points outside the grid, out of bounds or inside an obstacle (grown by the kernels'
-    tolerance). Per block, the obstacles listed in the bins it overlaps are tested column by column: the 2-D
-    test once per column, then the column's points within the obstacle's height range."""
-    kind, shape, aabb, bounds, size, nb = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5]
-    start, items, stamp, query, edges, edge_start = geo[6], geo[7], geo[8], geo[9], geo[10], geo[11]
+    tolerance). Per block, the obstacles near it (``near_box``) are tested column by column: the 2-D test
+    once per column, then the column's points within the obstacle's height range."""
+    kind, shape, aabb, bounds, edges, edge_start = geo[0], geo[1], geo[2], geo[3], geo[10], geo[11]
     tol = EPS + PAD_M
     blocked = np.zeros(len(slots) * _CELLS, np.bool_)
+    near = np.empty(len(kind), np.int64)
     lo = np.empty(3)
     hi = np.empty(3)
     for slot in range(len(slots)):
@@ -162,54 +162,35 @@ def mark_blocked(slots, dims, origin, step, geo):
         for ax in range(3):
             lo[ax] = origin[ax] + slots[slot, ax] * BLOCK * step[ax]
             hi[ax] = lo[ax] + (BLOCK - 1) * step[ax]
-        query[0] += 1
-        qid = query[0]
-        b0 = np.empty(3, np.int64)
-        b1 = np.empty(3, np.int64)
-        for ax in range(3):
-            b0[ax] = min(max(int(math.floor((lo[ax] - bounds[ax]) / size)), 0), nb[ax] - 1)
-            b1[ax] = min(max(int(math.floor((hi[ax] - bounds[ax]) / size)), 0), nb[ax] - 1)
-        for cx in range(b0[0], b1[0] + 1):
-            for cy in range(b0[1], b1[1] + 1):
-                for cz in range(b0[2], b1[2] + 1):
-                    b = (cx * nb[1] + cy) * nb[2] + cz
-                    for j in range(start[b], start[b + 1]):
-                        k = items[j]
-                        if stamp[k] == qid:
-                            continue
-                        stamp[k] = qid
-                        box = aabb[k]
-                        if (box[3] < lo[0] or box[0] > hi[0] or box[4] < lo[1] or box[1] > hi[1]
-                                or box[5] < lo[2] or box[2] > hi[2]):
-                            continue
-                        s = shape[k]
-                        if kind[k] == BOX:
-                            k0, k1 = _z_cells(s[2] - tol, s[5] + tol, origin[2], step[2], slots[slot, 2])
-                        elif kind[k] == CYLINDER:
-                            k0, k1 = _z_cells(s[3] - tol, s[4] + tol, origin[2], step[2], slots[slot, 2])
-                        else:
-                            k0, k1 = _z_cells(s[0] - tol, s[1] + tol, origin[2], step[2], slots[slot, 2])
-                        if k0 >= k1:
-                            continue
-                        for lx in range(BLOCK):
-                            x = lo[0] + lx * step[0]
-                            if x < box[0] or x > box[3]:
-                                continue
-                            for ly in range(BLOCK):
-                                y = lo[1] + ly * step[1]
-                                if y < box[1] or y > box[4]:
-                                    continue
-                                if kind[k] == BOX:
-                                    inside = s[0] - tol <= x <= s[3] + tol and s[1] - tol <= y <= s[4] + tol
-                                elif kind[k] == CYLINDER:
-                                    inside = math.hypot(x - s[0], y - s[1]) <= s[2] + tol
-                                else:
-                                    inside = footprint_distance(x, y, edges, edge_start[k],
-                                                                 edge_start[k + 1]) <= tol
-                                if inside:
-                                    row = base + (lx << 6) + (ly << 3)
-                                    for lz in range(k0, k1):
-                                        blocked[row + lz] = True
+        for j in range(near_box(lo, hi, geo, near)):
+            k = near[j]
+            box, s = aabb[k], shape[k]
+            if kind[k] == BOX:
+                k0, k1 = _z_cells(s[2] - tol, s[5] + tol, origin[2], step[2], slots[slot, 2])
+            elif kind[k] == CYLINDER:
+                k0, k1 = _z_cells(s[3] - tol, s[4] + tol, origin[2], step[2], slots[slot, 2])
+            else:
+                k0, k1 = _z_cells(s[0] - tol, s[1] + tol, origin[2], step[2], slots[slot, 2])
+            if k0 >= k1:
+                continue
+            for lx in range(BLOCK):
+                x = lo[0] + lx * step[0]
+                if x < box[0] or x > box[3]:
+                    continue
+                for ly in range(BLOCK):
+                    y = lo[1] + ly * step[1]
+                    if y < box[1] or y > box[4]:
+                        continue
+                    if kind[k] == BOX:
+                        inside = s[0] - tol <= x <= s[3] + tol and s[1] - tol <= y <= s[4] + tol
+                    elif kind[k] == CYLINDER:
+                        inside = math.hypot(x - s[0], y - s[1]) <= s[2] + tol
+                    else:
+                        inside = footprint_distance(x, y, edges, edge_start[k], edge_start[k + 1]) <= tol
+                    if inside:
+                        row = base + (lx << 6) + (ly << 3)
+                        for lz in range(k0, k1):
+                            blocked[row + lz] = True
     return blocked
 
 
