@@ -106,7 +106,7 @@ def link_flight(profile: str, reference: cal.Reference, duration_s: float, *, fe
     ``warmup_s``, stream ``reference``; positions from LOCAL_POSITION_NED, times from its time_boot_ms."""
     from uavgso.link.connection import Connection
     from uavgso.link.sim_vehicle import make_sim_autopilot
-    from uavgso.offboard import modes
+    from uavgso.autopilot import modes
 
     autopilot = AUTOPILOT[profile]
     fake, sim = make_sim_autopilot(autopilot, SimConfig.profile(profile, speedup=speedup, seed=seed))

@@ -22,7 +22,7 @@ import pytest  # noqa: E402
 
 from uavgso.cli.main import main  # noqa: E402
 from uavgso.link.faults import FaultConfig  # noqa: E402
-from uavgso.offboard import modes  # noqa: E402
+from uavgso.autopilot import modes  # noqa: E402
 from uavgso.offboard.testing import sim_at_start  # noqa: E402
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "flight" / "map1.yaml"

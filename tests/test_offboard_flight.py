@@ -21,7 +21,7 @@ import pytest  # noqa: E402
 from uavgso.errors import FlightError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
 from uavgso.link.faults import FaultConfig  # noqa: E402
-from uavgso.offboard import modes  # noqa: E402
+from uavgso.autopilot import modes  # noqa: E402
 from uavgso.offboard.correction import CorrectionOptions  # noqa: E402
 from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options  # noqa: E402
 from uavgso.offboard.mavsdk_backend import MavsdkBackend  # noqa: E402

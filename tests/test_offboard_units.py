@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from uavgso.mission.items import GeoPoint
-from uavgso.offboard import modes
+from uavgso.autopilot import modes
 from uavgso.offboard.correction import CorrectionOptions, TrackingCorrection
 from uavgso.offboard.frames import (LocalFrame, frame_from_here, frame_from_home, frame_from_vehicle,
                                     yaw_enu_to_ned_deg)

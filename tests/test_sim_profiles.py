@@ -25,7 +25,7 @@ from uavgso.link.connection import Connection  # noqa: E402
 from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
 from uavgso.link.sim_vehicle import SimConfig, SimVehicle, make_sim_autopilot, spawn_below_start  # noqa: E402
 from uavgso.mission.items import GeoPoint  # noqa: E402
-from uavgso.offboard import modes  # noqa: E402
+from uavgso.autopilot import modes  # noqa: E402
 from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options  # noqa: E402
 from uavgso.offboard.pymavlink_backend import PymavlinkBackend  # noqa: E402
 from uavgso.offboard.streamer import OffboardAborted  # noqa: E402

@@ -22,7 +22,7 @@ from uavgso.link.testing import sample_mission  # noqa: E402
 from uavgso.link.transfer import upload  # noqa: E402
 from uavgso.link.vehicle_state import DEFAULT_HOME  # noqa: E402
 from uavgso.mission.items import GeoPoint, MavCmd, MissionType  # noqa: E402
-from uavgso.offboard import modes  # noqa: E402
+from uavgso.autopilot import modes  # noqa: E402
 
 NAN = math.nan
 

@@ -23,7 +23,7 @@ from uavgso.geometry import World
 from uavgso.link.connection import Connection
 from uavgso.link.recorder import TRUTH, RecordedTrack, TrackRecorder
 from uavgso.mission.items import GeoPoint
-from uavgso.offboard import modes
+from uavgso.autopilot import modes
 from uavgso.offboard.corridor import polyline_distance
 from uavgso.offboard.pymavlink_backend import PymavlinkBackend
 from uavgso.pipeline import run_pipeline

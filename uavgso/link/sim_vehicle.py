@@ -55,7 +55,7 @@ import numpy as np
 
 from ..geo import enu_to_geodetic, geodetic_to_enu
 from ..mission.items import GeoPoint, MavCmd, MissionItem, MissionType
-from ..offboard import modes as m
+from ..autopilot import modes as m
 from ..spec import Home
 from . import constants as c
 from .endpoint import Message

@@ -28,7 +28,7 @@ from typing import Any
 
 from ..errors import ConnectionTimeout, LinkError, UsageError
 from ..mission.items import GeoPoint
-from . import modes
+from ..autopilot import modes
 from .backend import PendingCommand, PositionSample, VehicleGeo, VehicleStatus
 from .setpoints import Setpoint
 

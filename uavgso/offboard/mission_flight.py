@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from ..errors import FlightError
 from ..mission.items import MavCmd, MissionPlan
 from ..mission.profiles import profile_for
-from . import modes
+from ..autopilot import modes
 from .backend import PendingCommand, PositionSample
 from .pymavlink_backend import PymavlinkBackend
 

@@ -24,7 +24,7 @@ from typing import Any
 from ..errors import LinkError
 from ..link.connection import Connection, Subscription
 from ..mission.items import GeoPoint
-from . import modes
+from ..autopilot import modes
 from .backend import PendingCommand, PositionSample, VehicleGeo, VehicleStatus
 from .setpoints import Setpoint
 

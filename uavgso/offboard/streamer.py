@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import FlightError, UsageError
-from . import modes
+from ..autopilot import modes
 from .backend import OffboardBackend, PendingCommand, PositionSample
 from .correction import CorrectionOptions, TrackingCorrection
 from .scheduler import RateScheduler, TickStats
