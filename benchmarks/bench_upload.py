@@ -1,7 +1,7 @@
 """Upload + verify over loopback UDP through a lossy proxy, against the fake autopilot and MAVSDK's server.
 
 Every run starts a vehicle (the project's fake autopilot, PX4 or ArduPilot flavour, or MAVSDK 4's own
-MissionRawServer as an independent implementation), puts a :class:`~uavgso.link.lossy_proxy.LossyUdpProxy`
+MissionRawServer as an independent implementation), puts a :class:`~uavgso.sim.lossy_proxy.LossyUdpProxy`
 between it and the link uavgso's CLI uses (a thread relaying UDP on 127.0.0.1 that drops each datagram,
 each way, with a seeded ``numpy.random.Generator``; seed = run number), and times ``upload_plan(verify=True)``
 with the CLI's default RetryPolicy: mission and fence uploaded, then both read back and compared. A run
@@ -34,10 +34,10 @@ import numpy as np  # noqa: E402
 
 from uavgso.errors import LinkError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.faults import FaultConfig  # noqa: E402
-from uavgso.link.lossy_proxy import LossyUdpProxy  # noqa: E402
-from uavgso.link.testing import free_udp_port, sample_fence, sample_mission  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.faults import FaultConfig  # noqa: E402
+from uavgso.sim.lossy_proxy import LossyUdpProxy  # noqa: E402
+from uavgso.sim.testing import free_udp_port, sample_fence, sample_mission  # noqa: E402
 from uavgso.link.transfer import PlanUploadReport, RetryPolicy, upload_plan  # noqa: E402
 from uavgso.mission.items import MissionPlan  # noqa: E402
 

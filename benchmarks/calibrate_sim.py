@@ -1,6 +1,6 @@
 """Calibration of the simulated vehicle: the SITL experiments flown again on each profile, side by side.
 
-The experiments (:mod:`uavgso.link.sim_calibration`) are the ones flown on the real SITL autopilots
+The experiments (:mod:`uavgso.sim.calibration`) are the ones flown on the real SITL autopilots
 (loopback, offboard, setpoints at 20 Hz, the vehicle's own reported position): hover at a fixed setpoint
 3 m up for 15 s; a straight 20 m quintic line at 2 m/s peak, with position + velocity + acceleration
 setpoints and with positions only; a blended corner at 1.5 m/s; the liftoff and a 1 m hover; and, for
@@ -31,8 +31,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import numpy as np  # noqa: E402
 
-from uavgso.link import sim_calibration as cal  # noqa: E402
-from uavgso.link.sim_config import PROFILES, SimConfig  # noqa: E402
+from uavgso.sim import calibration as cal  # noqa: E402
+from uavgso.sim.config import PROFILES, SimConfig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 FLIGHT_MAP1 = ROOT / "missions" / "flight" / "map1.yaml"
@@ -105,7 +105,7 @@ def link_flight(profile: str, reference: cal.Reference, duration_s: float, *, fe
     """The experiment over MAVLink: take off (PX4: offboard setpoints; ArduPilot: GUIDED takeoff), hover
     ``warmup_s``, stream ``reference``; positions from LOCAL_POSITION_NED, times from its time_boot_ms."""
     from uavgso.link.connection import Connection
-    from uavgso.link.sim_vehicle import make_sim_autopilot
+    from uavgso.sim.vehicle import make_sim_autopilot
     from uavgso.autopilot import modes
 
     autopilot = AUTOPILOT[profile]
@@ -208,8 +208,8 @@ def demo_flight(profile: str, seed: int, speedup: float) -> tuple[int, str, floa
     (exit code, one line, the largest deviation from the planned path)."""
     from uavgso.errors import FlightError
     from uavgso.link.connection import Connection
-    from uavgso.link.fake_autopilot import FakeAutopilot
-    from uavgso.link.sim_vehicle import SimVehicle, spawn_below_start
+    from uavgso.sim.fake_autopilot import FakeAutopilot
+    from uavgso.sim.vehicle import SimVehicle, spawn_below_start
     from uavgso.mission.items import GeoPoint
     from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options
     from uavgso.offboard.pymavlink_backend import PymavlinkBackend

@@ -21,8 +21,8 @@ import pytest  # noqa: E402
 from uavgso.cli.main import main  # noqa: E402
 from uavgso.errors import FlightError  # noqa: E402
 from uavgso.geometry import World  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.sim_vehicle import SimConfig, SimVehicle  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.vehicle import SimConfig, SimVehicle  # noqa: E402
 from uavgso.mission.compiler import compile_flight_plan, compile_plan  # noqa: E402
 from uavgso.mission.items import GeoPoint, MavCmd, MavFrame  # noqa: E402
 from uavgso.mission.navigation import navigation_for  # noqa: E402

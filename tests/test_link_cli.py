@@ -17,11 +17,11 @@ import pytest
 
 from uavgso.cli.link_cmds import _Progress
 from uavgso.cli.main import main
-from uavgso.link.fake_autopilot import FakeAutopilot
-from uavgso.link.faults import FaultConfig
-from uavgso.link.testing import free_udp_port, sample_fence, sample_mission
+from uavgso.sim.fake_autopilot import FakeAutopilot
+from uavgso.sim.faults import FaultConfig
+from uavgso.sim.testing import free_udp_port, sample_fence, sample_mission
 from uavgso.link.verify import diff_items
-from uavgso.link.vehicle_state import DEFAULT_HOME
+from uavgso.sim.vehicle_state import DEFAULT_HOME
 from uavgso.mission.items import MavCmd, MavFrame, MavMissionResult, MissionPlan, MissionType
 from uavgso.mission.planfile import read_plan, write_plan
 from uavgso.mission.profiles import ARDUPILOT, profile_for

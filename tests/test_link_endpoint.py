@@ -22,8 +22,8 @@ import pytest  # noqa: E402
 from uavgso.cli.main import main  # noqa: E402
 from uavgso.errors import ConnectionTimeout, LinkError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.testing import sample_fence, sample_mission  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.testing import sample_fence, sample_mission  # noqa: E402
 from uavgso.link.transfer import upload_plan  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MissionPlan, MissionType  # noqa: E402

@@ -26,10 +26,10 @@ import pytest  # noqa: E402
 from uavgso.cli.main import main  # noqa: E402
 from uavgso.errors import TransferError, UsageError, VerificationError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.faults import FaultConfig  # noqa: E402
-from uavgso.link.lossy_proxy import LossyUdpProxy  # noqa: E402
-from uavgso.link.testing import free_udp_port, sample_fence, sample_mission  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.faults import FaultConfig  # noqa: E402
+from uavgso.sim.lossy_proxy import LossyUdpProxy  # noqa: E402
+from uavgso.sim.testing import free_udp_port, sample_fence, sample_mission  # noqa: E402
 from uavgso.link.transfer import (MissionAckError, RetryPolicy, download, upload, upload_plan)  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType  # noqa: E402

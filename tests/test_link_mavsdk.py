@@ -28,8 +28,8 @@ from mavsdk.plugins.mission_raw_server import MissionRawServer, MissionRawServer
 
 from uavgso.errors import UsageError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.testing import free_udp_port, sample_fence, sample_mission  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.testing import free_udp_port, sample_fence, sample_mission  # noqa: E402
 from uavgso.link.transfer import download, upload_plan  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MissionItem, MissionPlan, MissionType  # noqa: E402

@@ -9,9 +9,9 @@ import pytest
 
 from uavgso.errors import TransferError, UsageError
 from uavgso.link.connection import Connection
-from uavgso.link.fake_autopilot import FakeAutopilot
+from uavgso.sim.fake_autopilot import FakeAutopilot
 from uavgso.link.signing import load_signing_key
-from uavgso.link.testing import sample_mission
+from uavgso.sim.testing import sample_mission
 from uavgso.link.transfer import RetryPolicy, upload, upload_plan
 from uavgso.mission.items import MissionPlan, MissionType
 

@@ -25,9 +25,9 @@ from uavgso.link import constants as c  # noqa: E402
 from uavgso.link.address import parse_address  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
 from uavgso.link.endpoint import MavEndpoint  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.faults import FaultConfig  # noqa: E402
-from uavgso.link.testing import free_udp_port, sample_fence, sample_mission, sample_rally  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.faults import FaultConfig  # noqa: E402
+from uavgso.sim.testing import free_udp_port, sample_fence, sample_mission, sample_rally  # noqa: E402
 from uavgso.link.transfer import (MissionAckError, RetryPolicy, clear, download, set_current, upload,  # noqa: E402
                                   upload_plan)
 from uavgso.link.verify import diff_items  # noqa: E402

@@ -22,9 +22,9 @@ import pytest
 import yaml
 
 from uavgso.cli.main import main
-from uavgso.link.fake_autopilot import FakeAutopilot
-from uavgso.link.testing import sample_fence, sample_mission, sample_rally
-from uavgso.link.vehicle_state import DEFAULT_HOME
+from uavgso.sim.fake_autopilot import FakeAutopilot
+from uavgso.sim.testing import sample_fence, sample_mission, sample_rally
+from uavgso.sim.vehicle_state import DEFAULT_HOME
 from uavgso.mission.items import MissionPlan, MissionType
 from uavgso.mission.planfile import plan_to_json
 from uavgso.mission.wpl import plan_to_wpl

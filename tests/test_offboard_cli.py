@@ -21,7 +21,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from uavgso.cli.main import main  # noqa: E402
-from uavgso.link.faults import FaultConfig  # noqa: E402
+from uavgso.sim.faults import FaultConfig  # noqa: E402
 from uavgso.autopilot import modes  # noqa: E402
 from uavgso.offboard.testing import sim_at_start  # noqa: E402
 

@@ -20,7 +20,7 @@ import pytest  # noqa: E402
 
 from uavgso.errors import FlightError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.faults import FaultConfig  # noqa: E402
+from uavgso.sim.faults import FaultConfig  # noqa: E402
 from uavgso.autopilot import modes  # noqa: E402
 from uavgso.offboard.correction import CorrectionOptions  # noqa: E402
 from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options  # noqa: E402
@@ -226,7 +226,7 @@ def test_link_loss_mid_flight_ends_in_hold_with_a_flight_error(map1_flight, plan
 # ------------------------------------------------------------------------------------------- other endings
 
 def test_mavsdk_listening_with_udpin_discovers_a_sending_vehicle(map1_flight):
-    from uavgso.link.testing import free_udp_port
+    from uavgso.sim.testing import free_udp_port
 
     port = free_udp_port()
     fake, sim = sim_at_start(map1_flight, "ardupilot", speedup=SPEEDUP, address=f"udpout:127.0.0.1:{port}")
@@ -333,8 +333,8 @@ def test_an_airborne_vehicle_without_a_global_origin_is_placed_by_its_home(map1_
     on the ground below the start put the plan 2.5 m up and sideways, through obstacles, and the report
     (through the same wrong frame) said success. HOME_POSITION's geodetic and local positions place it."""
     from uavgso.geo import enu_to_geodetic
-    from uavgso.link.fake_autopilot import FakeAutopilot
-    from uavgso.link.sim_vehicle import SimConfig, SimVehicle
+    from uavgso.sim.fake_autopilot import FakeAutopilot
+    from uavgso.sim.vehicle import SimConfig, SimVehicle
 
     spec = map1_flight
     lat, lon, _ = enu_to_geodetic(np.array([[spec.start[0] + 4.0, spec.start[1], 0.0]]), spec.home)
@@ -414,8 +414,8 @@ def test_leaving_the_corridor_brakes_in_offboard_then_holds(map1_flight, planned
 def test_a_vehicle_less_sure_of_its_position_than_the_margin_is_not_flown(map1_flight, planned, kind):
     """ESTIMATOR_STATUS states 0.3 m, the mission keeps 0.1 m from the obstacles: its true track could enter
     them while its estimate stays clear (PX4 SIH grazed a wall so), so the flight is refused before arming."""
-    from uavgso.link.fake_autopilot import FakeAutopilot
-    from uavgso.link.sim_vehicle import SimConfig, SimVehicle, spawn_below_start
+    from uavgso.sim.fake_autopilot import FakeAutopilot
+    from uavgso.sim.vehicle import SimConfig, SimVehicle, spawn_below_start
 
     spec = map1_flight
     fake = FakeAutopilot("px4", home=GeoPoint(spec.home.lat_deg, spec.home.lon_deg, spec.home.alt_amsl_m))

@@ -3,7 +3,7 @@
 The ``px4-sih`` profile reproduces what PX4 SIH did on this machine (hover wander, lag with and without
 velocity feed-forward, distance from a straight line) within a factor 1.5, the ``ardupilot-sitl``
 profile ArduPilot SITL's Map 1 flight, and ``ideal`` stays ideal. Everything is seeded: the same figures
-on every run. The experiments and the SITL figures are in :mod:`uavgso.link.sim_calibration`.
+on every run. The experiments and the SITL figures are in :mod:`uavgso.sim.calibration`.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from uavgso.link.sim_calibration import SITL_FIGURES, fly, hold, hover_figures, liftoff_figures, run_experiments
-from uavgso.link.sim_config import PROFILES, SimConfig, resolve_profile
-from uavgso.link.sim_dynamics import DelayLine, GaussMarkov
+from uavgso.sim.calibration import SITL_FIGURES, fly, hold, hover_figures, liftoff_figures, run_experiments
+from uavgso.sim.config import PROFILES, SimConfig, resolve_profile
+from uavgso.sim.dynamics import DelayLine, GaussMarkov
 from uavgso.pipeline import run_pipeline
 
 FACTOR = 1.5

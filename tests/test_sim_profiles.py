@@ -22,8 +22,8 @@ import pytest  # noqa: E402
 from uavgso.cli.main import main  # noqa: E402
 from uavgso.errors import FlightError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.sim_vehicle import SimConfig, SimVehicle, make_sim_autopilot, spawn_below_start  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.vehicle import SimConfig, SimVehicle, make_sim_autopilot, spawn_below_start  # noqa: E402
 from uavgso.mission.items import GeoPoint  # noqa: E402
 from uavgso.autopilot import modes  # noqa: E402
 from uavgso.offboard.flight import FlightOptions, OffboardFlight, stream_options  # noqa: E402

@@ -17,10 +17,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.sim_vehicle import SimConfig, make_sim_autopilot  # noqa: E402
-from uavgso.link.testing import sample_mission  # noqa: E402
+from uavgso.sim.vehicle import SimConfig, make_sim_autopilot  # noqa: E402
+from uavgso.sim.testing import sample_mission  # noqa: E402
 from uavgso.link.transfer import upload  # noqa: E402
-from uavgso.link.vehicle_state import DEFAULT_HOME  # noqa: E402
+from uavgso.sim.vehicle_state import DEFAULT_HOME  # noqa: E402
 from uavgso.mission.items import GeoPoint, MavCmd, MissionType  # noqa: E402
 from uavgso.autopilot import modes  # noqa: E402
 

@@ -9,8 +9,8 @@ from dataclasses import replace
 import pytest
 
 from uavgso.errors import MissionFileError
-from uavgso.link.testing import sample_fence, sample_mission, sample_rally
-from uavgso.link.vehicle_state import DEFAULT_HOME
+from uavgso.sim.testing import sample_fence, sample_mission, sample_rally
+from uavgso.sim.vehicle_state import DEFAULT_HOME
 from uavgso.mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
 from uavgso.mission.profiles import ARDUPILOT, PX4
 from uavgso.mission.source import open_mission

@@ -18,7 +18,7 @@ import pytest  # noqa: E402
 
 from uavgso.errors import VerificationError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.testing import sample_mission  # noqa: E402
+from uavgso.sim.testing import sample_mission  # noqa: E402
 from uavgso.link.transfer import (MissionAckError, clear, download, download_plan, set_current, upload,  # noqa: E402
                                   upload_plan, verify_list)
 from uavgso.link.verify import diff_items  # noqa: E402

@@ -16,7 +16,7 @@ import pytest  # noqa: E402
 
 from uavgso.errors import VerificationError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.testing import sample_mission  # noqa: E402
+from uavgso.sim.testing import sample_mission  # noqa: E402
 from uavgso.link.transfer import (clear, download, set_current, upload, upload_plan,  # noqa: E402
                                   verify_list)
 from uavgso.link.verify import diff_items  # noqa: E402

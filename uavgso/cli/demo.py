@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import UavgsoError, UsageError
-from ..link.sim_config import AUTO_PROFILE, PROFILES, resolve_profile
+from ..sim.config import AUTO_PROFILE, PROFILES, resolve_profile
 from . import argtypes
 from .fly import FlightProgress
 
@@ -93,8 +93,8 @@ def _mission_path(args: argparse.Namespace) -> Any:
 
 def run_demo(args: argparse.Namespace) -> int:
     from ..link.connection import Connection
-    from ..link.fake_autopilot import FakeAutopilot
-    from ..link.sim_vehicle import SimConfig, SimVehicle, spawn_below_start
+    from ..sim.fake_autopilot import FakeAutopilot
+    from ..sim.vehicle import SimConfig, SimVehicle, spawn_below_start
     from ..link.transfer import upload_plan
     from ..mission.compiler import compile_plan
     from ..mission.items import GeoPoint

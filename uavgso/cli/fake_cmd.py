@@ -8,7 +8,7 @@ import sys
 import threading
 
 from ..errors import UsageError
-from ..link.sim_config import AUTO_PROFILE, PROFILES
+from ..sim.config import AUTO_PROFILE, PROFILES
 from . import argtypes
 
 log = logging.getLogger(__name__)
@@ -61,11 +61,11 @@ def run_fake(args: argparse.Namespace) -> int:
     import random
 
     from ..link.address import parse_address
-    from ..link.fake_autopilot import FakeAutopilot
-    from ..link.faults import FaultConfig
+    from ..sim.fake_autopilot import FakeAutopilot
+    from ..sim.faults import FaultConfig
     from ..link.messages import parse_result
     from ..link.signing import load_signing_key
-    from ..link.sim_config import resolve_profile
+    from ..sim.config import resolve_profile
 
     address = parse_address(args.connection, baud=args.baud)
     reject = None
@@ -105,9 +105,9 @@ def run_fake(args: argparse.Namespace) -> int:
 
 
 def _attach_sim(fake: object, args: argparse.Namespace) -> None:
-    """Plug the simulated vehicle into the fake (uavgso.link.sim_vehicle)."""
-    from ..link.sim_config import resolve_profile
-    from ..link.sim_vehicle import SimConfig, SimVehicle, spawn_below_start
+    """Plug the simulated vehicle into the fake (uavgso.sim.vehicle)."""
+    from ..sim.config import resolve_profile
+    from ..sim.vehicle import SimConfig, SimVehicle, spawn_below_start
 
     spawn = None
     if args.at_start:

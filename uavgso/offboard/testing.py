@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..link.fake_autopilot import FakeAutopilot
-from ..link.sim_vehicle import ReceivedSetpoint, SimConfig, SimVehicle, spawn_below_start
+from ..sim.fake_autopilot import FakeAutopilot
+from ..sim.vehicle import ReceivedSetpoint, SimConfig, SimVehicle, spawn_below_start
 from ..mission.items import GeoPoint
 from ..spec import MissionSpec
 from .frames import LocalFrame, frame_from_vehicle

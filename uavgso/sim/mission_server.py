@@ -26,9 +26,9 @@ from typing import Any
 
 from ..mission.items import MavMissionResult, MissionItem, MissionType
 from ..mission.profiles import profile_for
-from . import constants as c
+from ..link import constants as c
 from .faults import FaultConfig
-from .messages import item_from_message, item_int_fields, result_name, type_name
+from ..link.messages import item_from_message, item_int_fields, result_name, type_name
 from .vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)

@@ -2,13 +2,13 @@
 
 It sends HEARTBEAT (autopilot 12 for the ``px4`` flavour, 3 for ``ardupilot``), HOME_POSITION and
 MISSION_CURRENT at 1 Hz, serves the mission protocol for mission, fence and rally
-(:mod:`uavgso.link.mission_server`), answers MAV_CMD_REQUEST_MESSAGE for HOME_POSITION and
-MAV_CMD_DO_SET_MISSION_CURRENT, and misbehaves on request (:class:`~uavgso.link.faults.FaultConfig`).
+(:mod:`uavgso.sim.mission_server`), answers MAV_CMD_REQUEST_MESSAGE for HOME_POSITION and
+MAV_CMD_DO_SET_MISSION_CURRENT, and misbehaves on request (:class:`~uavgso.sim.faults.FaultConfig`).
 With a signing key it signs what it sends and, if ``require_signing``, drops unsigned messages.
 
 Everything runs on one thread: receive, dispatch through a table (message type -> handler, and for
 COMMAND_LONG, command id -> handler), timers, and sending delayed packets. Extending it into a
-simulated vehicle means adding fields to :class:`~uavgso.link.vehicle_state.VehicleState` and
+simulated vehicle means adding fields to :class:`~uavgso.sim.vehicle_state.VehicleState` and
 handlers with :meth:`FakeAutopilot.add_handler` / :meth:`FakeAutopilot.add_command` (and periodic work
 with :meth:`FakeAutopilot.add_periodic`); nothing else changes.
 
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..mission.items import GeoPoint
-from . import constants as c
-from .address import ConnectionAddress, parse_address
-from .endpoint import MavEndpoint, Message
+from ..link import constants as c
+from ..link.address import ConnectionAddress, parse_address
+from ..link.endpoint import MavEndpoint, Message
 from .faults import FaultConfig, PacketGate, Rng
 from .mission_server import MissionServer
 from .vehicle_state import DEFAULT_HOME, VehicleState

@@ -1,8 +1,8 @@
 """The simulated vehicle's parameters, and named profiles calibrated against real SITL autopilots.
 
-A :class:`SimConfig` holds everything :class:`~uavgso.link.sim_vehicle.SimVehicle` needs: the clock
+A :class:`SimConfig` holds everything :class:`~uavgso.sim.vehicle.SimVehicle` needs: the clock
 (``speedup``), where it stands, link rates, the position controller, the response lag, the motion limits
-and the estimator-drift model (:mod:`uavgso.link.sim_dynamics` explains the model). Its defaults are the
+and the estimator-drift model (:mod:`uavgso.sim.dynamics` explains the model). Its defaults are the
 **ideal** vehicle: no delay, no lag, no drift, so that it tracks setpoints within centimetres (what tests
 of the protocol compare against). ``SimConfig.profile(name, **fields)`` starts from a named profile:
 
@@ -103,7 +103,7 @@ class SimConfig:
     (vertical), ``max_accel_m_s2``, ``max_jerk_m_s3`` (of the commanded acceleration). Response:
     ``setpoint_delay_s`` (offboard setpoints act this much later), ``accel_time_constant_s`` (first-order
     lag of the achieved acceleration behind the commanded one). Estimator drift (the vehicle's estimate
-    minus the truth, :mod:`uavgso.link.sim_dynamics`; zero sigmas turn it off): ``drift_velocity_*`` a
+    minus the truth, :mod:`uavgso.sim.dynamics`; zero sigmas turn it off): ``drift_velocity_*`` a
     Gauss-Markov velocity bias (sigma, time constant) whose innovations grow by ``1 +
     drift_speed_gain_s_m * horizontal speed`` and, vertically, by ``1 + drift_ground_gain * exp(-(height /
     drift_ground_height_m)^2)``; ``drift_position_*`` a Gauss-Markov position bias; ``drift_smooth_s``

@@ -1,6 +1,6 @@
 """A simulated multicopter inside the fake autopilot: modes, arming, takeoff, offboard setpoints, missions.
 
-It plugs into :class:`~uavgso.link.fake_autopilot.FakeAutopilot` through its extension points only
+It plugs into :class:`~uavgso.sim.fake_autopilot.FakeAutopilot` through its extension points only
 (``add_handler``, ``add_command``, ``add_periodic``) and runs on the fake's thread. What it models:
 
 * **Modes** as PX4 (custom main/sub modes: OFFBOARD, AUTO.MISSION, AUTO.LOITER, AUTO.TAKEOFF, AUTO.RTL,
@@ -12,10 +12,10 @@ It plugs into :class:`~uavgso.link.fake_autopilot.FakeAutopilot` through its ext
   (MAV_CMD_NAV_TAKEOFF: PX4 reads param7 as AMSL altitude, NaN = parameter MIS_TAKEOFF_ALT, and goes
   AUTO.TAKEOFF then AUTO.LOITER; ArduPilot needs GUIDED, reads param7 as altitude above home, and stays
   GUIDED). MAV_CMD_MISSION_START, NAV_RETURN_TO_LAUNCH and NAV_LAND switch modes.
-* **Dynamics** (:mod:`uavgso.link.sim_dynamics`): a point mass under a cascaded position controller
+* **Dynamics** (:mod:`uavgso.sim.dynamics`): a point mass under a cascaded position controller
   (feed-forward velocity and acceleration plus P on position, then P on velocity) with speed,
   acceleration and jerk limits, a response lag and a setpoint delay, and an estimator whose drift makes
-  the *reported* position wander from the truth. How much of each is a profile (:mod:`uavgso.link.sim_config`):
+  the *reported* position wander from the truth. How much of each is a profile (:mod:`uavgso.sim.config`):
   ``SimConfig()`` / ``SimConfig.profile("ideal")`` tracks within centimetres (for tests of the protocol),
   ``"px4-sih"`` and ``"ardupilot-sitl"`` behave like those SITL autopilots (``docs/simulated-vehicle.md``).
   The autopilot's logic (controller, modes, telemetry) works on the estimate, the physics on the truth:
@@ -57,16 +57,16 @@ from ..geo import enu_to_geodetic, geodetic_to_enu
 from ..mission.items import GeoPoint, MavCmd, MissionItem, MissionType
 from ..autopilot import modes as m
 from ..spec import Home
-from . import constants as c
-from .endpoint import Message
+from ..link import constants as c
+from ..link.endpoint import Message
 from .fake_autopilot import FakeAutopilot
-from .sim_config import PROFILES, SimConfig
-from .sim_dynamics import DelayLine, Multicopter
-from .sim_dynamics import Target as _Target
-from .sim_dynamics import add as _add
-from .sim_dynamics import clip as _clip
-from .sim_dynamics import norm as _norm
-from .sim_dynamics import sub as _sub
+from .config import PROFILES, SimConfig
+from .dynamics import DelayLine, Multicopter
+from .dynamics import Target as _Target
+from .dynamics import add as _add
+from .dynamics import clip as _clip
+from .dynamics import norm as _norm
+from .dynamics import sub as _sub
 
 __all__ = ["PROFILES", "CommandRecord", "ModeChange", "ReceivedSetpoint", "SimConfig", "SimVehicle",
            "make_sim_autopilot", "spawn_below_start"]

@@ -45,7 +45,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
-from .sim_config import SimConfig
+from .config import SimConfig
 
 Vec = tuple[float, float, float]
 ZERO: Vec = (0.0, 0.0, 0.0)

@@ -3,7 +3,7 @@
 The experiments are the ones flown on the real SITL autopilots (loopback, offboard, setpoints at 20 Hz,
 the vehicle's own LOCAL_POSITION_NED): hover at a fixed setpoint 3 m up for 15 s; a straight 20 m
 line, quintic rest to rest at 2 m/s peak, with position + velocity + acceleration setpoints and with
-positions only. Here they are flown on the vehicle model itself (:class:`~uavgso.link.sim_dynamics.Multicopter`,
+positions only. Here they are flown on the vehicle model itself (:class:`~uavgso.sim.dynamics.Multicopter`,
 stepped at 100 Hz in vehicle time, no link), so they are exact and deterministic for a seed and take
 milliseconds; ``benchmarks/calibrate_sim.py --link`` flies them over MAVLink against ``SimVehicle`` too.
 
@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .sim_config import SimConfig
-from .sim_dynamics import DelayLine, Multicopter, Target
+from .config import SimConfig
+from .dynamics import DelayLine, Multicopter, Target
 
 FloatArray = NDArray[np.float64]
 #: A reference trajectory: times (N,) -> positions, velocities, accelerations (N, 3), NED.
