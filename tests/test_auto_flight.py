@@ -25,8 +25,8 @@ from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
 from uavgso.sim.vehicle import SimConfig, SimVehicle  # noqa: E402
 from uavgso.mission.compiler import compile_flight_plan, compile_plan  # noqa: E402
 from uavgso.mission.items import GeoPoint, MavCmd, MavFrame  # noqa: E402
-from uavgso.mission.navigation import navigation_for  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
+from uavgso.autopilot.navigation import navigation_for  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
 from uavgso.offboard.auto_flight import check_end, flight_path  # noqa: E402
 from uavgso.offboard.corridor import polyline_distance  # noqa: E402
 from uavgso.offboard.mission_flight import _Progress  # noqa: E402

@@ -13,7 +13,7 @@ from uavgso.errors import UsageError
 from uavgso.geo import enu_to_geodetic, geodetic_to_enu
 from uavgso.mission.compiler import compile_fence, compile_mission, compile_plan
 from uavgso.mission.items import MavCmd, MavFrame, MissionItem, MissionType
-from uavgso.mission.profiles import ARDUPILOT, ardupilot_alt_cm, profile_for, profile_for_autopilot_id
+from uavgso.autopilot.profiles import ARDUPILOT, ardupilot_alt_cm, profile_for, profile_for_autopilot_id
 from uavgso.spec import MissionSpec, parse_mission
 
 BASE: dict[str, Any] = {

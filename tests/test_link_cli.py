@@ -24,7 +24,7 @@ from uavgso.link.verify import diff_items
 from uavgso.sim.vehicle_state import DEFAULT_HOME
 from uavgso.mission.items import MavCmd, MavFrame, MavMissionResult, MissionPlan, MissionType
 from uavgso.mission.planfile import read_plan, write_plan
-from uavgso.mission.profiles import ARDUPILOT, profile_for
+from uavgso.autopilot.profiles import ARDUPILOT, profile_for
 from uavgso.mission.source import load_mission_plan
 
 ROOT = Path(__file__).resolve().parent.parent

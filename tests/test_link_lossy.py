@@ -34,7 +34,7 @@ from uavgso.link.transfer import (MissionAckError, RetryPolicy, download, upload
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType  # noqa: E402
 from uavgso.mission.planfile import read_plan  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
 from uavgso.mission.source import load_mission_plan  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

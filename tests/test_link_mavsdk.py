@@ -33,7 +33,7 @@ from uavgso.sim.testing import free_udp_port, sample_fence, sample_mission  # no
 from uavgso.link.transfer import download, upload_plan  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MissionItem, MissionPlan, MissionType  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
 
 _sdk_log = logging.getLogger("mavsdk")
 

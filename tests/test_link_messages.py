@@ -1,4 +1,4 @@
-"""Pure parts of the link: enum values against pymavlink, result words, message conversion, comparison."""
+"""Pure parts of the link: the constants module against pymavlink, result words, message conversion, comparison."""
 
 from __future__ import annotations
 
@@ -11,20 +11,35 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
-from uavgso.link import constants as c  # noqa: E402
+from uavgso.autopilot import mavlink as c  # noqa: E402
 from uavgso.link.messages import describe_result, item_from_message, item_int_fields, parse_result  # noqa: E402
 from uavgso.link.verify import diff_items, same_float, summarize  # noqa: E402
-from uavgso.mission.items import MavMissionResult, MissionItem, MissionType  # noqa: E402
+from uavgso.mission.items import MavCmd, MavFrame, MavMissionResult, MissionItem, MissionType  # noqa: E402
 
 
 def test_constants_match_pymavlink():
-    for name in dir(c):
-        if name.isupper() and not name.startswith("AUTOPILOT_NAMES"):
+    for name in c.__all__:
+        if hasattr(mavlink2, name):
             assert getattr(mavlink2, name) == getattr(c, name), name
     for result in MavMissionResult:
         assert getattr(mavlink2, f"MAV_MISSION_{result.name}") == result
     for kind in MissionType:
         assert getattr(mavlink2, f"MAV_MISSION_TYPE_{kind.name}") == kind
+    for frame in MavFrame:
+        assert getattr(mavlink2, f"MAV_FRAME_{frame.name}") == frame
+    for command in MavCmd:
+        assert getattr(mavlink2, f"MAV_CMD_{command.name}") == command
+
+
+def test_derived_constants_are_the_numbers_mavlink_documents():
+    # what the code once wrote by hand: the derived sets and masks must come out the same
+    assert c.GLOBAL_FRAMES == {0, 3, 5, 6, 10, 11}
+    assert c.LOCAL_FRAMES == {1, 4, 7, 8, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21}
+    assert (c.MASK_POS_VEL_YAW, c.MASK_POS_VEL_ACC_YAW) == (0x09C0, 0x0800)
+    assert (c.IGNORE_POSITION, c.IGNORE_VELOCITY, c.IGNORE_ACCELERATION, c.IGNORE_YAW) == (7, 7 << 3, 7 << 6, 1 << 10)
+    assert c.AUTOPILOT_NAMES == {0: "GENERIC", 3: "ARDUPILOTMEGA", 8: "INVALID", 12: "PX4"}
+    assert [c.result_name(r) for r in (0, 2, 5, 6, 42)] == [
+        "MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED", "MAV_RESULT_IN_PROGRESS", "MAV_RESULT_CANCELLED", "MAV_RESULT_42"]
 
 
 def test_results_in_words():

@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from uavgso.errors import ConnectionTimeout, TransferError, UsageError, VerificationError  # noqa: E402
-from uavgso.link import constants as c  # noqa: E402
+from uavgso.autopilot import mavlink as c  # noqa: E402
 from uavgso.link.address import parse_address  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
 from uavgso.link.endpoint import MavEndpoint  # noqa: E402
@@ -32,7 +32,7 @@ from uavgso.link.transfer import (MissionAckError, RetryPolicy, clear, download,
                                   upload_plan)
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionPlan, MissionType  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
 
 FAST = RetryPolicy(request_timeout_s=0.3, item_timeout_s=0.05, max_retries=2)
 

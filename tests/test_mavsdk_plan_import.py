@@ -38,7 +38,7 @@ from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from uavgso.mission.compiler import compile_plan  # noqa: E402
 from uavgso.mission.items import MavFrame, MissionItem, MissionPlan  # noqa: E402
 from uavgso.mission.planfile import write_plan  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
 from uavgso.spec import parse_mission  # noqa: E402
 
 SPEC: dict[str, Any] = {

@@ -12,7 +12,7 @@ from uavgso.errors import MissionFileError
 from uavgso.sim.testing import sample_fence, sample_mission, sample_rally
 from uavgso.sim.vehicle_state import DEFAULT_HOME
 from uavgso.mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
-from uavgso.mission.profiles import ARDUPILOT, PX4
+from uavgso.autopilot.profiles import ARDUPILOT, PX4
 from uavgso.mission.source import open_mission
 from uavgso.mission.validate import FLOAT32_MAX, item_problem, require_mission_items, validate_plan
 

@@ -15,7 +15,7 @@ import pytest
 
 from uavgso.link.verify import diff_items
 from uavgso.mission.items import MavCmd, MavFrame, MissionItem, MissionType
-from uavgso.mission.profiles import (ARDUPILOT, PX4, ardupilot_alt_cm, ardupilot_alt_from_cm, ardupilot_wire_alt,
+from uavgso.autopilot.profiles import (ARDUPILOT, PX4, ardupilot_alt_cm, ardupilot_alt_from_cm, ardupilot_wire_alt,
                                      profile_for)
 
 LAT, LON = 473977420, 85455940

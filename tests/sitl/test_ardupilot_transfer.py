@@ -24,7 +24,7 @@ from uavgso.link.transfer import (MissionAckError, clear, download, download_pla
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionItem, MissionPlan, MissionType  # noqa: E402
 from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
-from uavgso.mission.profiles import ARDUPILOT  # noqa: E402
+from uavgso.autopilot.profiles import ARDUPILOT  # noqa: E402
 
 from .conftest import HOME, skip_module_without_autopilots  # noqa: E402
 

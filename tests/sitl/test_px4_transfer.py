@@ -22,7 +22,7 @@ from uavgso.link.transfer import (clear, download, set_current, upload, upload_p
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MavMissionResult, MissionItem, MissionType  # noqa: E402
 from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
-from uavgso.mission.profiles import PX4  # noqa: E402
+from uavgso.autopilot.profiles import PX4  # noqa: E402
 
 from .conftest import skip_module_without_autopilots  # noqa: E402
 

@@ -139,7 +139,7 @@ def run_upload(args: argparse.Namespace) -> int:
 
 def _describe_counts(report: PlanUploadReport, autopilot: str) -> str:
     """``6 mission items (+ home at seq 0), 4 fence items``."""
-    from ..mission.profiles import profile_for
+    from ..autopilot.profiles import profile_for
 
     mission = report.count(MissionType.MISSION)
     parts = [f"{mission} mission items"]
@@ -153,7 +153,7 @@ def _describe_counts(report: PlanUploadReport, autopilot: str) -> str:
 
 def _planned_home(plan: MissionPlan) -> GeoPoint:
     """A home for the .plan file when the vehicle sent no HOME_POSITION: the first located item."""
-    from ..link.messages import GLOBAL_FRAMES
+    from ..autopilot.mavlink import GLOBAL_FRAMES
 
     for item in plan.mission:
         if item.frame in GLOBAL_FRAMES and (item.x or item.y):

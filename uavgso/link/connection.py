@@ -17,8 +17,8 @@ from typing import Any
 
 from ..errors import ConnectionTimeout, LinkError, UsageError
 from ..mission.items import GeoPoint
-from ..mission.profiles import PROFILES, profile_for
-from . import constants as c
+from ..autopilot.profiles import PROFILES, profile_for
+from ..autopilot import mavlink as c
 from .address import ConnectionAddress, parse_address
 from .endpoint import MavEndpoint, Message, frame_is_signed
 

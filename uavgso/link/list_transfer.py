@@ -50,7 +50,7 @@ from dataclasses import dataclass, replace
 
 from ..errors import TransferError, UsageError
 from ..mission.items import MavMissionResult, MissionItem, MissionType
-from ..mission.profiles import profile_for
+from ..autopilot.profiles import profile_for
 from .connection import Connection
 from .endpoint import Message
 from .messages import describe_result, item_from_message, item_int_fields, type_name

@@ -1,6 +1,6 @@
 """MissionItem <-> MAVLink mission messages, and MAV_MISSION_RESULT codes in plain words.
 
-pymavlink-free on purpose (it only reads message attributes), so the client and the fake share it.
+It only reads message attributes (any pymavlink message class, MAVLink 1 or 2), so the client and the fake share it.
 """
 
 from __future__ import annotations
@@ -8,12 +8,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ..autopilot.mavlink import GLOBAL_FRAMES, LOCAL_FRAMES
 from ..mission.items import MavMissionResult, MissionItem, MissionType
 
-#: Frames whose x/y are latitude/longitude (degE7 in MISSION_ITEM_INT, degrees in legacy MISSION_ITEM).
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
-#: Frames whose x/y are metres (x 1e4 in MISSION_ITEM_INT).
-LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21})
 
 _RESULT_WORDS = {
     MavMissionResult.ACCEPTED: "accepted",

@@ -1,7 +1,7 @@
 """Compare a mission list as uploaded with the list read back from the vehicle.
 
 Each uploaded item is first put in the form the autopilot stores it (``AutopilotProfile.stored``,
-documented with the measurements in :mod:`uavgso.mission.profiles`: frame ids, ArduPilot's centimetre
+documented with the measurements in :mod:`uavgso.autopilot.profiles`: frame ids, ArduPilot's centimetre
 altitudes, whole-number and dropped params, NaN read back as 0), and only that. Then integer fields
 (frame, command, autocontinue, x, y, mission_type) must be equal; float fields (param1..4, z) must be
 equal once both are rounded to float32, the wire type (with a relative tolerance of 1e-6, far below
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mission.items import MissionItem
-from ..mission.profiles import AutopilotProfile
+from ..autopilot.profiles import AutopilotProfile
 
 INT_FIELDS = ("frame", "command", "autocontinue", "x", "y", "mission_type")
 FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")

@@ -29,7 +29,7 @@ from ..errors import UsageError
 from ..geo import enu_to_geodetic
 from ..spec import MissionSpec
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
-from .profiles import AutopilotProfile, profile_for, renumber
+from ..autopilot.profiles import AutopilotProfile, profile_for, renumber
 from .validate import validate_plan
 
 log = logging.getLogger(__name__)
@@ -214,7 +214,7 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
     planned waypoints to the goal ([-1]).
 
     Unlike :func:`compile_plan` (the form for export and upload) it is built for the autopilot's own
-    navigation, with the choices of :mod:`uavgso.mission.navigation`: NAV_TAKEOFF where the vehicle stands
+    navigation, with the choices of :mod:`uavgso.autopilot.navigation`: NAV_TAKEOFF where the vehicle stands
     (PX4 would otherwise fly diagonally at low height to a takeoff point elsewhere); DO_CHANGE_SPEED to
     ``speed_m_s`` (at most the mission's cruise speed); a NAV_WAYPOINT with a hold at every point from the
     takeoff point on, so every corner is a stop and the flown track stays on the straight legs (the takeoff
@@ -227,7 +227,7 @@ def compile_flight_plan(path_enu: ArrayLike, spec: MissionSpec, autopilot: str, 
     flies AMSL altitudes better (PX4), ``ground_amsl_m`` (the vehicle's altitude estimate where it stands)
     is plan height 0 and positional items carry AMSL altitudes.
     """
-    from .navigation import navigation_for
+    from ..autopilot.navigation import navigation_for
 
     profile = profile_for(autopilot)
     nav = navigation_for(profile.name)

@@ -30,7 +30,8 @@ from typing import Any
 from ..errors import MissionFileError, UsageError
 from ..files import read_text_file, write_text_file
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
-from .profiles import AutopilotProfile, profile_for, profile_for_autopilot_id, renumber
+from ..autopilot.mavlink import MAV_AUTOPILOT_GENERIC, MAV_TYPE_QUADROTOR
+from ..autopilot.profiles import AutopilotProfile, profile_for, profile_for_autopilot_id, renumber
 from .validate import INT32_MAX, INT32_MIN, home_problem, item_problem, lat_lon_problem, validate_plan
 
 # Frame ids as QGC writes them in a file <-> the MISSION_ITEM_INT frames the compiler uses.
@@ -48,8 +49,6 @@ _ALT_MODE = {MavFrame.GLOBAL_RELATIVE_ALT: 1, MavFrame.GLOBAL: 2, MavFrame.GLOBA
 _FENCE_POLYGON = {MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION: True, MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION: False}
 _FENCE_CIRCLE = {MavCmd.NAV_FENCE_CIRCLE_INCLUSION: True, MavCmd.NAV_FENCE_CIRCLE_EXCLUSION: False}
 
-GENERIC_FIRMWARE = 0  # MAV_AUTOPILOT_GENERIC: read as PX4 (no home item at seq 0)
-QUADROTOR = 2  # MAV_TYPE_QUADROTOR
 DEFAULT_HOVER_SPEED_M_S = 5.0
 
 
@@ -195,7 +194,7 @@ def plan_to_json(plan: MissionPlan) -> str:
         "mission": {
             "version": 2,
             "firmwareType": profile.mav_autopilot,
-            "vehicleType": QUADROTOR,
+            "vehicleType": MAV_TYPE_QUADROTOR,
             "cruiseSpeed": speed,
             "hoverSpeed": speed,
             "globalPlanAltitudeMode": 1,
@@ -380,7 +379,7 @@ def _autopilot_name(mission: dict[str, Any], override: str | None) -> str:
     if override is not None:
         return profile_for(override).name
     firmware = _int(_get(mission, "firmwareType", "mission"), "mission.firmwareType")
-    if firmware == GENERIC_FIRMWARE:
+    if firmware == MAV_AUTOPILOT_GENERIC:  # read as PX4 (no home item at seq 0)
         return "px4"
     try:
         return profile_for_autopilot_id(firmware).name

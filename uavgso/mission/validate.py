@@ -36,16 +36,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import MissionFileError
-from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
-from .profiles import AutopilotProfile, profile_for
+from ..autopilot.mavlink import GLOBAL_FRAMES
+from .items import GeoPoint, MavCmd, MissionItem, MissionPlan, MissionType
+from ..autopilot.profiles import AutopilotProfile, profile_for
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
 UINT16_MAX = 2**16 - 1
 
-GLOBAL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_INT,
-                           MavFrame.GLOBAL_RELATIVE_ALT_INT, MavFrame.GLOBAL_TERRAIN_ALT,
-                           MavFrame.GLOBAL_TERRAIN_ALT_INT})
 FENCE_COMMANDS = frozenset({MavCmd.NAV_FENCE_RETURN_POINT, MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
                             MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION, MavCmd.NAV_FENCE_CIRCLE_INCLUSION,
                             MavCmd.NAV_FENCE_CIRCLE_EXCLUSION})

@@ -37,7 +37,8 @@ from ..errors import FlightError, MissionFileError, PlanningError, UsageError
 from ..geometry import World
 from ..mission.compiler import MIN_TAKEOFF_ALT_M, compile_flight_plan
 from ..mission.items import MissionPlan
-from ..mission.navigation import navigation_for
+from ..autopilot.mavlink import MAV_CMD_DO_SET_HOME
+from ..autopilot.navigation import navigation_for
 from ..spec import MissionSpec
 from .accuracy import check_position_accuracy
 from .backend import PositionSample, fresh_position
@@ -53,7 +54,6 @@ StageFn = Callable[[str], None]
 
 #: Within this horizontal distance of the start's ground point the vehicle takes off straight to the start.
 _AT_START_M = 0.05
-MAV_CMD_DO_SET_HOME = 179
 
 
 @dataclass(frozen=True, slots=True)
@@ -343,7 +343,7 @@ class AutoFlight:
         violation for waypoint 5", arming refused), and a fence uploaded after the mission left the mission
         unusable in one run (arming refused, then armed in Mission mode without taking off)."""
         from ..link.transfer import set_current, upload, verify_list
-        from ..mission.profiles import profile_for
+        from ..autopilot.profiles import profile_for
         from ..mission.items import MissionType
 
         assert self.plan is not None

@@ -5,21 +5,7 @@ the path: the controller clips its velocity and acceleration targets. So a fligh
 the mission (``vehicle`` keys) and the vehicle both allow. The trajectory's one speed cap applies in every
 direction, so it is the smallest of the horizontal, climb and descent limits.
 
-Parameters, first match wins (PX4 in m/s and m/s^2; ArduPilot 4.7+ renamed its WPNAV_* parameters in
-cm/s to WP_* in m/s, and both forms are read):
-
-============== ================= ================================
-limit          PX4               ArduPilot (Copter)
-============== ================= ================================
-horizontal     MPC_XY_VEL_MAX    WP_SPD, WPNAV_SPEED (cm/s)
-climb          MPC_Z_VEL_MAX_UP  WP_SPD_UP, WPNAV_SPEED_UP (cm/s)
-descent        MPC_Z_VEL_MAX_DN  WP_SPD_DN, WPNAV_SPEED_DN (cm/s)
-acceleration   MPC_ACC_HOR       WP_ACC, WPNAV_ACCEL (cm/s^2)
-vertical acc.  MPC_ACC_UP_MAX,   WP_ACC_Z, WPNAV_ACCEL_Z (cm/s^2)
-               MPC_ACC_DOWN_MAX
-jerk           MPC_JERK_AUTO     PSC_JERK_NE, PSC_JERK_XY
-============== ================= ================================
-
+The parameters each limit is read from, per autopilot, are in :data:`uavgso.autopilot.params.MOTION_LIMITS`.
 Like the speed, the trajectory's one acceleration cap is the smallest of the horizontal and vertical
 limits. ArduPilot's GUIDED position control shapes its own path with the WP limits, so they are the right bound
 for streamed setpoints too. Seen on ArduCopter 4.8-dev SITL: WP_SPD 10, WP_SPD_UP 2.5, WP_SPD_DN 1.5,
@@ -32,22 +18,8 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from ..autopilot.params import MOTION_LIMITS
 from ..spec import VehicleSpec
-
-#: (parameter, scale to SI) candidates per limit and autopilot, first found wins.
-PARAMS: dict[str, dict[str, tuple[tuple[str, float], ...]]] = {
-    "px4": {"horizontal_m_s": (("MPC_XY_VEL_MAX", 1.0),), "climb_m_s": (("MPC_Z_VEL_MAX_UP", 1.0),),
-            "descent_m_s": (("MPC_Z_VEL_MAX_DN", 1.0),), "accel_m_s2": (("MPC_ACC_HOR", 1.0),),
-            "accel_up_m_s2": (("MPC_ACC_UP_MAX", 1.0),), "accel_down_m_s2": (("MPC_ACC_DOWN_MAX", 1.0),),
-            "jerk_m_s3": (("MPC_JERK_AUTO", 1.0),)},
-    "ardupilot": {"horizontal_m_s": (("WP_SPD", 1.0), ("WPNAV_SPEED", 0.01)),
-                  "climb_m_s": (("WP_SPD_UP", 1.0), ("WPNAV_SPEED_UP", 0.01)),
-                  "descent_m_s": (("WP_SPD_DN", 1.0), ("WPNAV_SPEED_DN", 0.01)),
-                  "accel_m_s2": (("WP_ACC", 1.0), ("WPNAV_ACCEL", 0.01)),
-                  "accel_up_m_s2": (("WP_ACC_Z", 1.0), ("WPNAV_ACCEL_Z", 0.01)),
-                  "accel_down_m_s2": (("WP_ACC_Z", 1.0), ("WPNAV_ACCEL_Z", 0.01)),
-                  "jerk_m_s3": (("PSC_JERK_NE", 1.0), ("PSC_JERK_XY", 1.0))},
-}
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,7 +63,7 @@ class VehicleLimits:
 
 def read_limits(autopilot: str, read: Callable[[list[str]], Mapping[str, float]]) -> VehicleLimits:
     """The limits from the vehicle's parameters; ``read`` takes names and returns the values it got."""
-    table = PARAMS.get(autopilot)
+    table = MOTION_LIMITS.get(autopilot)
     if table is None:
         return VehicleLimits()
     limits: dict[str, float] = {}

@@ -30,8 +30,9 @@ from numpy.typing import NDArray
 
 from ..errors import FlightError
 from ..mission.items import MavCmd, MissionPlan
-from ..mission.profiles import profile_for
+from ..autopilot.profiles import profile_for
 from ..autopilot import modes
+from ..autopilot.mavlink import MAVLINK_MSG_ID_MISSION_CURRENT
 from .backend import PendingCommand, PositionSample
 from .pymavlink_backend import PymavlinkBackend
 
@@ -40,7 +41,6 @@ log = logging.getLogger(__name__)
 _NAV_COMMANDS = frozenset({MavCmd.NAV_TAKEOFF, MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_TIME, MavCmd.NAV_LOITER_UNLIM,
                            MavCmd.NAV_LAND})
 _ENDS_ON_GROUND = frozenset({MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.NAV_LAND})
-MSG_MISSION_CURRENT = 42
 ARM_RETRY_S = 15.0  # wall seconds a temporarily rejected arming is retried
 #: Modes a mission may pass through by its own items, besides the mission mode (PX4 runs RTL and LAND
 #: items in their own modes and loiters once the list is done; ArduPilot runs them inside AUTO).
@@ -172,7 +172,7 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
         return MissionFlightReport(progress.passed_list(), expected, wall * time_scale, wall, landed,
                                    backend.status().mode, positions, goal_wall, started, now, outcome, hold_confirmed)
 
-    conn.request_stream(MSG_MISSION_CURRENT, 2.0)
+    conn.request_stream(MAVLINK_MSG_ID_MISSION_CURRENT, 2.0)
     with conn.subscribe("MISSION_ITEM_REACHED", "MISSION_CURRENT") as sub:
         backend.drain_positions()  # the flight's track starts here, on the ground
         status = backend.status()
@@ -248,7 +248,7 @@ def fly_mission(backend: PymavlinkBackend, plan: MissionPlan, *, time_scale: flo
                     landed = True
                     break
             if now - last_stream_ask > 5.0:  # a lost request, or a vehicle that reset its streams
-                conn.request_stream(MSG_MISSION_CURRENT, 2.0)
+                conn.request_stream(MAVLINK_MSG_ID_MISSION_CURRENT, 2.0)
                 last_stream_ask = now
             stalled = not progress.passed(goal_seq) and (now - last_progress) * time_scale > stall_s
             if now > deadline or stalled:

@@ -25,31 +25,19 @@ from ..errors import LinkError
 from ..link.connection import Connection, Subscription
 from ..mission.items import GeoPoint
 from ..autopilot import modes
+from ..autopilot.mavlink import (MASK_POS_VEL_ACC_YAW, MASK_POS_VEL_YAW, MAV_CMD_COMPONENT_ARM_DISARM,
+                                 MAV_CMD_DO_SET_MODE, MAV_CMD_MISSION_START, MAV_CMD_NAV_TAKEOFF,
+                                 MAV_CMD_REQUEST_MESSAGE, MAV_FRAME_LOCAL_NED, MAV_MODE_FLAG_SAFETY_ARMED,
+                                 MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS, MAVLINK_MSG_ID_ESTIMATOR_STATUS,
+                                 MAVLINK_MSG_ID_GLOBAL_POSITION_INT, MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+                                 MAVLINK_MSG_ID_HOME_POSITION, MAVLINK_MSG_ID_LOCAL_POSITION_NED, result_name)
 from .backend import PendingCommand, PositionSample, VehicleGeo, VehicleStatus
 from .setpoints import Setpoint
 
 log = logging.getLogger(__name__)
 
-MAV_FRAME_LOCAL_NED = 1
-MASK_POS_VEL_YAW = 0x09C0  # 2496: ignore acceleration (0x1C0) and yaw rate (0x800)
-MASK_POS_VEL_ACC_YAW = 0x0800  # 2048: ignore yaw rate only
-
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_MISSION_START = 300
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_REQUEST_MESSAGE = 512
-MSG_GPS_GLOBAL_ORIGIN = 49
-MSG_HOME_POSITION = 242
-MSG_LOCAL_POSITION_NED = 32
-MSG_GLOBAL_POSITION_INT = 33
-MSG_ESTIMATOR_STATUS = 230
 #: Telemetry a flight needs, asked for at open (ArduPilot streams nothing on a link until asked).
-STREAMS_HZ = {MSG_LOCAL_POSITION_NED: 50.0, MSG_GLOBAL_POSITION_INT: 10.0}
-
-_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
-                 5: "IN_PROGRESS", 6: "CANCELLED"}
-_MAV_RESULT_IN_PROGRESS = 5
+STREAMS_HZ = {MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0, MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0}
 
 
 def type_mask(acceleration: bool) -> int:
@@ -116,10 +104,10 @@ class _CommandLong(PendingCommand):
             if result == 0:
                 self.finish(True)
                 return
-            if result == _MAV_RESULT_IN_PROGRESS:
+            if result == MAV_RESULT_IN_PROGRESS:
                 self._next_send = time.monotonic() + self._backend.command_timeout_s
                 continue
-            self.finish(False, self._refusal(f"MAV_RESULT_{_RESULT_NAMES.get(result, result)}"))
+            self.finish(False, self._refusal(result_name(result)))
             return
         if time.monotonic() >= self._next_send:
             if self._sends >= self._backend.command_retries:
@@ -184,7 +172,7 @@ class PymavlinkBackend:
     # ------------------------------------------------------------------------------------ telemetry
     def _on_heartbeat(self, msg: Any, now: float) -> None:
         self._mode = modes.mode_from_heartbeat(self.autopilot, int(msg.custom_mode))
-        self._armed = bool(int(msg.base_mode) & modes.MAV_MODE_FLAG_SAFETY_ARMED)
+        self._armed = bool(int(msg.base_mode) & MAV_MODE_FLAG_SAFETY_ARMED)
         self._last_heard = now
 
     def _pump(self) -> None:
@@ -227,7 +215,7 @@ class PymavlinkBackend:
         with conn.subscribe("GPS_GLOBAL_ORIGIN", "HOME_POSITION") as sub:
             while (origin is None or home is None) and time.monotonic() < deadline:
                 if time.monotonic() >= next_ask:
-                    for msg_id, have in ((MSG_GPS_GLOBAL_ORIGIN, origin), (MSG_HOME_POSITION, home)):
+                    for msg_id, have in ((MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, origin), (MAVLINK_MSG_ID_HOME_POSITION, home)):
                         if have is None:
                             conn.send("command_long", target_system=conn.target_system,
                                       target_component=conn.target_component, command=MAV_CMD_REQUEST_MESSAGE,
@@ -253,7 +241,7 @@ class PymavlinkBackend:
                 if time.monotonic() >= next_ask:
                     conn.send("command_long", target_system=conn.target_system,
                               target_component=conn.target_component, command=MAV_CMD_REQUEST_MESSAGE,
-                              confirmation=0, param1=float(MSG_ESTIMATOR_STATUS), param2=0.0, param3=0.0,
+                              confirmation=0, param1=float(MAVLINK_MSG_ID_ESTIMATOR_STATUS), param2=0.0, param3=0.0,
                               param4=0.0, param5=0.0, param6=0.0, param7=0.0)
                     next_ask = time.monotonic() + 0.5
                 msg = sub.get(min(0.1, max(0.0, deadline - time.monotonic())))
@@ -261,7 +249,7 @@ class PymavlinkBackend:
                     continue
                 if msg.get_type() == "ESTIMATOR_STATUS":
                     return float(msg.pos_horiz_accuracy), float(msg.pos_vert_accuracy)
-                if int(msg.command) == MAV_CMD_REQUEST_MESSAGE and int(msg.result) not in (0, _MAV_RESULT_IN_PROGRESS):
+                if int(msg.command) == MAV_CMD_REQUEST_MESSAGE and int(msg.result) not in (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS):
                     return None  # the vehicle does not send it
         return None
 

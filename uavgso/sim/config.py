@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from ..autopilot.params import SITL_DEFAULTS
 from ..mission.items import GeoPoint
 
 #: Profile names; ``auto`` (CLI only) picks the one that matches the autopilot flavour.
@@ -34,15 +35,6 @@ AUTO_PROFILE = "auto"
 
 #: The realistic profile of each autopilot flavour (the default of ``fake-autopilot --sim`` and ``demo``).
 DEFAULT_PROFILE = {"px4": "px4-sih", "ardupilot": "ardupilot-sitl"}
-
-# PX4 main (July 2025) defaults, as read from the SIH SITL: MPC_* limits and gains (and the takeoff speed).
-_PX4_PARAMS = (("MPC_XY_VEL_MAX", 12.0), ("MPC_Z_VEL_MAX_UP", 3.0), ("MPC_Z_VEL_MAX_DN", 1.5),
-               ("MPC_ACC_HOR", 3.0), ("MPC_ACC_UP_MAX", 4.0), ("MPC_ACC_DOWN_MAX", 3.0), ("MPC_JERK_AUTO", 4.0),
-               ("MPC_XY_P", 0.95), ("MPC_Z_P", 1.0), ("MPC_XY_VEL_P_ACC", 1.8), ("MPC_Z_VEL_P_ACC", 4.0),
-               ("MPC_TKO_SPEED", 1.5))
-# ArduCopter 4.8-dev defaults, as read from the SITL (4.7+ names, m/s): WP_* limits, PSC_* gains.
-_ARDUPILOT_PARAMS = (("WP_SPD", 10.0), ("WP_SPD_UP", 2.5), ("WP_SPD_DN", 1.5), ("WP_ACC", 2.5), ("WP_ACC_Z", 1.0),
-                     ("PSC_JERK_NE", 5.0), ("PSC_NE_POS_P", 1.0), ("PSC_NE_VEL_P", 2.0))
 
 _PROFILE_FIELDS: dict[str, dict[str, Any]] = {
     "ideal": {},
@@ -67,7 +59,7 @@ _PROFILE_FIELDS: dict[str, dict[str, Any]] = {
         "climb_speed_m_s": 1.5, "land_speed_m_s": 0.7, "cruise_speed_m_s": 5.0,
         # a takeoff is done within NAV_MC_ALT_RAD (0.8 m) of its altitude: a drifting estimate need not hit it
         "arrival_tolerance_m": 0.8,
-        "params": _PX4_PARAMS,
+        "params": SITL_DEFAULTS["px4"],
     },
     "ardupilot-sitl": {
         # PSC_NE_POS_P, PSC_NE_VEL_P; vertically ArduCopter's long-standing defaults (position 1, velocity 5)
@@ -83,7 +75,7 @@ _PROFILE_FIELDS: dict[str, dict[str, Any]] = {
         "drift_position_sigma_m": 0.05, "drift_position_sigma_z_m": 0.05, "drift_position_tau_s": 20.0,
         "climb_speed_m_s": 2.5, "land_speed_m_s": 0.5, "cruise_speed_m_s": 5.0,
         "arrival_tolerance_m": 0.2,
-        "params": _ARDUPILOT_PARAMS,
+        "params": SITL_DEFAULTS["ardupilot"],
     },
 }
 

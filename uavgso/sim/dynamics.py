@@ -355,3 +355,32 @@ class DelayLine(Generic[T]):
     def clear(self) -> None:
         self._pending.clear()
         self.current = None
+
+
+# ---------------------------------------------------------------------------------------- guidance
+
+def goto(here: Vec, goal: Vec, segment_start: Vec, speed: float, max_accel: float, gain: float) -> Target:
+    """Fly the straight line ``segment_start`` -> ``goal`` at ``speed`` from ``here``, braking at half of
+    ``max_accel`` to stop at the goal, pulled back onto the segment (cross-track) with the position ``gain``."""
+    to_goal = sub(goal, here)
+    dist = norm(to_goal)
+    if dist < 1e-6:
+        return Target(goal)
+    brake = math.sqrt(2.0 * 0.5 * max_accel * dist)
+    along = clip(to_goal, min(speed, brake))
+    seg = sub(goal, segment_start)
+    seg_len = norm(seg)
+    if seg_len > 1e-6:
+        u = (seg[0] / seg_len, seg[1] / seg_len, seg[2] / seg_len)
+        rel = sub(here, segment_start)
+        s = max(0.0, min(seg_len, rel[0] * u[0] + rel[1] * u[1] + rel[2] * u[2]))
+        closest = add(segment_start, u, s)
+        along = add(along, sub(closest, here), gain)
+    return Target(None, along)
+
+
+def turn_yaw(yaw_deg: float, want_deg: float, rate_deg_s: float, h: float) -> float:
+    """The yaw (degrees in [-180, 180)) after turning toward ``want_deg`` for ``h`` seconds at most at ``rate_deg_s``."""
+    err = (want_deg - yaw_deg + 180.0) % 360.0 - 180.0
+    step = rate_deg_s * h
+    return (yaw_deg + max(-step, min(step, err)) + 180.0) % 360.0 - 180.0

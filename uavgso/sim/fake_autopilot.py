@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..mission.items import GeoPoint
-from ..link import constants as c
+from ..autopilot import mavlink as c
 from ..link.address import ConnectionAddress, parse_address
 from ..link.endpoint import MavEndpoint, Message
 from .faults import FaultConfig, PacketGate, Rng

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..mission.items import MavMissionResult, MissionItem, MissionType
-from ..mission.profiles import profile_for
-from ..link import constants as c
+from ..autopilot.profiles import profile_for
+from ..autopilot import mavlink as c
 from .faults import FaultConfig
 from ..link.messages import item_from_message, item_int_fields, result_name, type_name
 from .vehicle_state import VehicleState

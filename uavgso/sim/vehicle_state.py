@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionType
-from ..link import constants as c
+from ..autopilot import mavlink as c
 
 #: PX4 SITL's default home (Zurich), used unless another is given.
 DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)

@@ -45,7 +45,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import UsageError
-from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionType
+from .mavlink import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4
+from ..mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionType
 
 ItemForm = Callable[[MissionItem], MissionItem]
 
@@ -225,10 +226,10 @@ def _ardupilot_native(item: MissionItem) -> MissionItem:
     return replace(item, z=ardupilot_wire_alt(item.z), param4=param4)
 
 
-PX4 = AutopilotProfile(name="px4", mav_autopilot=12, home_item_at_seq0=False,
+PX4 = AutopilotProfile(name="px4", mav_autopilot=MAV_AUTOPILOT_PX4, home_item_at_seq0=False,
                        max_mission_items=500, max_fence_items=64, fence_alt_max_param="GF_MAX_VER_DIST",
                        stored=_px4_stored, native=_px4_native)
-ARDUPILOT = AutopilotProfile(name="ardupilot", mav_autopilot=3, home_item_at_seq0=True,
+ARDUPILOT = AutopilotProfile(name="ardupilot", mav_autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA, home_item_at_seq0=True,
                              max_mission_items=700, max_fence_items=70, fence_alt_max_param="FENCE_ALT_MAX",
                              stored=_ardupilot_stored, native=_ardupilot_native,
                              acceptance_radius_param="WPNAV_RADIUS", clears_all_types=False,

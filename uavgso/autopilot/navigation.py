@@ -36,7 +36,7 @@ ArduPilot Copter
     is blended into the next leg inside ``WPNAV_RADIUS``. param2 (acceptance radius), param3 and param4
     (yaw) are not stored by Copter (read back as 0): ``WPNAV_RADIUS`` and ``WP_YAW_BEHAVIOR`` decide.
   * NAV_TAKEOFF ignores latitude/longitude: it climbs where the vehicle stands, at least 1 m.
-  * Items are stored in a plain form (:mod:`uavgso.mission.profiles` has the table): frames 5/6/11 come
+  * Items are stored in a plain form (:mod:`uavgso.autopilot.profiles` has the table): frames 5/6/11 come
     back as 0/3/10, NaN params as 0, altitudes in centimetres.
   * RTL climbs to ``RTL_ALT`` (15 m by default) before it returns.
 

@@ -1,0 +1,137 @@
+"""MAVLink's numbers, by name: the one module uavgso takes them from, every one from pymavlink's code
+generated from MAVLink's XML (``pymavlink.dialects.v20.common``, which ``mavutil.mavlink`` is once MAVLink 2
+is chosen). Importing it opens nothing and takes ~45 ms, so every layer may use it.
+
+Besides pymavlink's names: the enums a mission item is made of, as :class:`~enum.IntEnum` (so that a value
+prints by name), the SET_POSITION_TARGET_LOCAL_NED ``type_mask`` combinations uavgso sends or reads, and
+the two numbers MAVLink defines in prose rather than in an enum (the forced-disarm magic, and
+MAV_RESULT_CANCELLED, newer than this pymavlink).
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+from pymavlink.dialects.v20 import common as _m
+from pymavlink.dialects.v20.common import (MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_GENERIC,
+                                           MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4, MAV_CMD_COMPONENT_ARM_DISARM,
+                                           MAV_CMD_DO_SET_HOME, MAV_CMD_DO_SET_MISSION_CURRENT, MAV_CMD_DO_SET_MODE,
+                                           MAV_CMD_MISSION_START, MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                                           MAV_CMD_NAV_TAKEOFF, MAV_CMD_REQUEST_MESSAGE,
+                                           MAV_CMD_SET_MESSAGE_INTERVAL, MAV_COMP_ID_AUTOPILOT1,
+                                           MAV_COMP_ID_MISSIONPLANNER, MAV_FRAME_LOCAL_NED,
+                                           MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_GUIDED_ENABLED,
+                                           MAV_MODE_FLAG_SAFETY_ARMED, MAV_MODE_FLAG_STABILIZE_ENABLED,
+                                           MAV_PARAM_TYPE_REAL32, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED,
+                                           MAV_RESULT_FAILED, MAV_RESULT_IN_PROGRESS, MAV_RESULT_UNSUPPORTED,
+                                           MAV_SEVERITY_ERROR, MAV_SEVERITY_INFO, MAV_SEVERITY_WARNING,
+                                           MAV_STATE_ACTIVE, MAV_STATE_STANDBY, MAV_TYPE_GCS, MAV_TYPE_QUADROTOR,
+                                           MAVLINK_MSG_ID_ESTIMATOR_STATUS, MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                           MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, MAVLINK_MSG_ID_HOME_POSITION,
+                                           MAVLINK_MSG_ID_LOCAL_POSITION_NED, MAVLINK_MSG_ID_MISSION_CURRENT)
+
+__all__ = [
+    "MAV_AUTOPILOT_ARDUPILOTMEGA", "MAV_AUTOPILOT_GENERIC", "MAV_AUTOPILOT_INVALID", "MAV_AUTOPILOT_PX4",
+    "MAV_CMD_COMPONENT_ARM_DISARM", "MAV_CMD_DO_SET_HOME", "MAV_CMD_DO_SET_MISSION_CURRENT", "MAV_CMD_DO_SET_MODE",
+    "MAV_CMD_MISSION_START", "MAV_CMD_NAV_LAND", "MAV_CMD_NAV_RETURN_TO_LAUNCH", "MAV_CMD_NAV_TAKEOFF",
+    "MAV_CMD_REQUEST_MESSAGE", "MAV_CMD_SET_MESSAGE_INTERVAL", "MAV_COMP_ID_AUTOPILOT1", "MAV_COMP_ID_MISSIONPLANNER",
+    "MAV_FRAME_LOCAL_NED", "MAV_MODE_FLAG_CUSTOM_MODE_ENABLED", "MAV_MODE_FLAG_GUIDED_ENABLED",
+    "MAV_MODE_FLAG_SAFETY_ARMED", "MAV_MODE_FLAG_STABILIZE_ENABLED", "MAV_PARAM_TYPE_REAL32", "MAV_RESULT_ACCEPTED",
+    "MAV_RESULT_DENIED", "MAV_RESULT_FAILED", "MAV_RESULT_IN_PROGRESS", "MAV_RESULT_UNSUPPORTED",
+    "MAV_SEVERITY_ERROR", "MAV_SEVERITY_INFO", "MAV_SEVERITY_WARNING", "MAV_STATE_ACTIVE", "MAV_STATE_STANDBY",
+    "MAV_TYPE_GCS", "MAV_TYPE_QUADROTOR", "MAVLINK_MSG_ID_ESTIMATOR_STATUS", "MAVLINK_MSG_ID_GLOBAL_POSITION_INT",
+    "MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN", "MAVLINK_MSG_ID_HOME_POSITION", "MAVLINK_MSG_ID_LOCAL_POSITION_NED",
+    "MAVLINK_MSG_ID_MISSION_CURRENT",
+    "AUTOPILOT_NAMES", "FORCE_DISARM_MAGIC", "GLOBAL_FRAMES", "IGNORE_ACCELERATION", "IGNORE_POSITION",
+    "IGNORE_VELOCITY", "IGNORE_YAW", "LOCAL_FRAMES", "MASK_POS_VEL_ACC_YAW", "MASK_POS_VEL_YAW", "MavCmd", "MavFrame",
+    "MavMissionResult", "MissionType", "result_name",
+]
+
+
+class MavFrame(IntEnum):
+    GLOBAL = _m.MAV_FRAME_GLOBAL
+    MISSION = _m.MAV_FRAME_MISSION
+    GLOBAL_RELATIVE_ALT = _m.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    GLOBAL_INT = _m.MAV_FRAME_GLOBAL_INT
+    GLOBAL_RELATIVE_ALT_INT = _m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    GLOBAL_TERRAIN_ALT = _m.MAV_FRAME_GLOBAL_TERRAIN_ALT
+    GLOBAL_TERRAIN_ALT_INT = _m.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+
+
+class MavCmd(IntEnum):
+    NAV_WAYPOINT = _m.MAV_CMD_NAV_WAYPOINT
+    NAV_LOITER_UNLIM = _m.MAV_CMD_NAV_LOITER_UNLIM
+    NAV_LOITER_TIME = _m.MAV_CMD_NAV_LOITER_TIME
+    NAV_RETURN_TO_LAUNCH = _m.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    NAV_LAND = _m.MAV_CMD_NAV_LAND
+    NAV_TAKEOFF = _m.MAV_CMD_NAV_TAKEOFF
+    DO_CHANGE_SPEED = _m.MAV_CMD_DO_CHANGE_SPEED
+    NAV_FENCE_RETURN_POINT = _m.MAV_CMD_NAV_FENCE_RETURN_POINT
+    NAV_FENCE_POLYGON_VERTEX_INCLUSION = _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    NAV_FENCE_CIRCLE_INCLUSION = _m.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+    NAV_FENCE_CIRCLE_EXCLUSION = _m.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    NAV_RALLY_POINT = _m.MAV_CMD_NAV_RALLY_POINT
+
+
+class MissionType(IntEnum):
+    MISSION = _m.MAV_MISSION_TYPE_MISSION
+    FENCE = _m.MAV_MISSION_TYPE_FENCE
+    RALLY = _m.MAV_MISSION_TYPE_RALLY
+    ALL = _m.MAV_MISSION_TYPE_ALL
+
+
+class MavMissionResult(IntEnum):
+    ACCEPTED = _m.MAV_MISSION_ACCEPTED
+    ERROR = _m.MAV_MISSION_ERROR
+    UNSUPPORTED_FRAME = _m.MAV_MISSION_UNSUPPORTED_FRAME
+    UNSUPPORTED = _m.MAV_MISSION_UNSUPPORTED
+    NO_SPACE = _m.MAV_MISSION_NO_SPACE
+    INVALID = _m.MAV_MISSION_INVALID
+    INVALID_PARAM1 = _m.MAV_MISSION_INVALID_PARAM1
+    INVALID_PARAM2 = _m.MAV_MISSION_INVALID_PARAM2
+    INVALID_PARAM3 = _m.MAV_MISSION_INVALID_PARAM3
+    INVALID_PARAM4 = _m.MAV_MISSION_INVALID_PARAM4
+    INVALID_PARAM5_X = _m.MAV_MISSION_INVALID_PARAM5_X
+    INVALID_PARAM6_Y = _m.MAV_MISSION_INVALID_PARAM6_Y
+    INVALID_PARAM7 = _m.MAV_MISSION_INVALID_PARAM7
+    INVALID_SEQUENCE = _m.MAV_MISSION_INVALID_SEQUENCE
+    DENIED = _m.MAV_MISSION_DENIED
+    OPERATION_CANCELLED = _m.MAV_MISSION_OPERATION_CANCELLED
+
+
+_FRAME_NAMES = {value: e.name.removeprefix("MAV_FRAME_") for value, e in _m.enums["MAV_FRAME"].items()
+                if not e.name.endswith("ENUM_END")}
+#: Frames whose x/y are latitude/longitude (degE7 in MISSION_ITEM_INT, degrees in legacy MISSION_ITEM).
+GLOBAL_FRAMES = frozenset(v for v, name in _FRAME_NAMES.items() if name.startswith("GLOBAL"))
+#: Frames whose x/y are metres (x 1e4 in MISSION_ITEM_INT): all others but MISSION (no position).
+LOCAL_FRAMES = frozenset(v for v, name in _FRAME_NAMES.items() if not name.startswith("GLOBAL") and name != "MISSION")
+
+#: HEARTBEAT.autopilot values uavgso names in its messages.
+AUTOPILOT_NAMES = {v: _m.enums["MAV_AUTOPILOT"][v].name.removeprefix("MAV_AUTOPILOT_")
+                   for v in (MAV_AUTOPILOT_GENERIC, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_INVALID,
+                             MAV_AUTOPILOT_PX4)}
+
+# SET_POSITION_TARGET_LOCAL_NED.type_mask: a set bit means "ignore this field".
+IGNORE_POSITION = (_m.POSITION_TARGET_TYPEMASK_X_IGNORE | _m.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                   | _m.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+IGNORE_VELOCITY = (_m.POSITION_TARGET_TYPEMASK_VX_IGNORE | _m.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                   | _m.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+IGNORE_ACCELERATION = (_m.POSITION_TARGET_TYPEMASK_AX_IGNORE | _m.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                       | _m.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+IGNORE_YAW = _m.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+#: Position + velocity + yaw (2496 = 0x09C0), and with acceleration (2048 = 0x0800): the masks MAVSDK sends.
+MASK_POS_VEL_YAW = IGNORE_ACCELERATION | _m.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+MASK_POS_VEL_ACC_YAW = _m.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+
+#: MAV_CMD_COMPONENT_ARM_DISARM param2 that disarms in flight (MAVLink's command description).
+FORCE_DISARM_MAGIC = 21196
+
+_RESULT_NAMES = {value: e.name.removeprefix("MAV_RESULT_") for value, e in _m.enums["MAV_RESULT"].items()
+                 if not e.name.endswith("ENUM_END")}
+_RESULT_NAMES.setdefault(6, "CANCELLED")  # MAV_RESULT_CANCELLED: in MAVLink since 2023, not in every pymavlink
+
+
+def result_name(code: int) -> str:
+    """``MAV_RESULT_DENIED`` style name of a COMMAND_ACK result (``MAV_RESULT_42`` when unknown)."""
+    return f"MAV_RESULT_{_RESULT_NAMES.get(code, code)}"
