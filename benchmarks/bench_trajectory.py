@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavgso.planners.dijkstra import DijkstraPlanner
+from uavgso.planners.dijkstra import DijkstraPlanner, Params as DijkstraParams
 from uavgso.problem import PlanningProblem, build_problem
 from uavgso.spec import load_mission
 from uavgso.trajectory import plan_trajectory
@@ -26,7 +26,7 @@ MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 def staircase_path(problem: PlanningProblem, rng: np.random.Generator) -> np.ndarray:
     """A random shortest 6-connected grid path start -> goal (ties broken at random: a staircase)."""
-    return DijkstraPlanner(DijkstraPlanner.Params(tie_break="random")).solve(problem, rng).path
+    return DijkstraPlanner(DijkstraParams(tie_break="random")).solve(problem, rng).path
 
 
 def polyline_length(p: np.ndarray) -> float:

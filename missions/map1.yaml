@@ -1,4 +1,4 @@
-# Paper (Sharma et al.), Tables 2-3: Map 1. Typo in obstacle 1 fixed per NOTES.md.
+# Paper (Sharma et al.), Tables 2-3: Map 1. Typo in obstacle 1 fixed (docs/algorithm.md, "Maps (Tables 2-4)").
 name: map1
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_amsl_m: 488.0}
 bounds:

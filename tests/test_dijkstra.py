@@ -77,7 +77,8 @@ def test_mission_maps_shortest_length_and_turn_order(name: str) -> None:
     assert max(lengths.values()) == pytest.approx(min(lengths.values()), abs=1e-9)
     assert lengths["first"] == pytest.approx(shortest_fuel(problem), abs=1e-9)
     assert lengths["first"] <= opt.cost.length_m + 1e-9
-    # NOTES.md: ties to the fewest turns reach the optimum on these maps; other tie-breaks do not.
+    # docs/algorithm.md ("What the algorithm as written achieves"): ties to the fewest turns reach the optimum
+    # on these maps; other tie-breaks do not.
     assert results["fewest_turns"].cost.total == pytest.approx(opt.cost.total, abs=1e-9)
     assert results["first"].cost.turns >= results["fewest_turns"].cost.turns
     assert results["random"].cost.turns > results["first"].cost.turns

@@ -180,7 +180,7 @@ def test_mgso_runs_are_deterministic_valid_and_named(walled, variant):
 
 def test_default_variant_reaches_optimum_neighbourhood_on_map1(map1_problem):
     r = make_planner("mgso", population=25, iterations=40).solve(map1_problem, np.random.default_rng(1))
-    assert r.reached and r.cost.total <= 34.0 * 1.05  # exact optimum 34.0 (NOTES.md)
+    assert r.reached and r.cost.total <= 34.0 * 1.05  # exact optimum 34.0 (docs/algorithm.md, "Reference optima")
     assert map1_problem.world.path_free(r.path)
 
 

@@ -1,4 +1,4 @@
-"""The exact planner: NOTES.md reference optima, an independent reference search, and path validity."""
+"""The exact planner: the reference optima of docs/algorithm.md, an independent reference search, and path validity."""
 
 from __future__ import annotations
 
@@ -135,7 +135,7 @@ def test_maps_2_3_reference_optimum(name: str, total: float) -> None:
 @pytest.mark.parametrize(("name", "notes_value"),
                          [("map1-paper-profile", 271), ("map2-paper-profile", 241), ("map3-paper-profile", 277)])
 def test_paper_profile_optimum(name: str, notes_value: int) -> None:
-    # NOTES.md counts path nodes, the start included, as uavgso.cost does in nodes mode.
+    # docs/algorithm.md ("Reference optima") counts path nodes, the start included, as uavgso.cost does in nodes mode.
     res = OptimalPlanner().solve(mission_problem(name))
     assert res.cost.total == pytest.approx(notes_value, abs=1e-9)
     assert res.cost.fuel == len(res.path)

@@ -17,7 +17,6 @@ rate, median gap to ``optimal``) and Tables 8-10 (median best cost at iterations
 from __future__ import annotations
 
 import concurrent.futures as cf
-import dataclasses
 import hashlib
 import json
 import math
@@ -32,7 +31,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .errors import UsageError
-from .planners.base import PLANNERS, planner_class
+from .planners.base import PLANNERS, planner_specs
 from .spec import MissionSpec, load_mission
 
 DEFAULT_PLANNERS = ("mgso", "pso", "iba", "bbo", "dijkstra", "optimal")
@@ -41,9 +40,8 @@ Run = dict[str, Any]
 
 
 def is_stochastic(planner: str) -> bool:
-    """Whether the planner takes a population (a metaheuristic, run once per seed)."""
-    params = getattr(planner_class(planner), "Params", None)
-    return params is not None and "population" in {f.name for f in dataclasses.fields(params)}
+    """Whether the planner's search draws from the rng (a metaheuristic, run once per seed)."""
+    return planner_specs(planner).stochastic
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 C = k1*C_fuel + k2*C_turns + k3*C_end (+ k_threat*C_threat)
 - C_fuel: path length in metres (``fuel: length``) or the number of path nodes, start included (``fuel:
   nodes``, the authors' code; a straight line of n moves costs n + 1). This counting reproduces the optimum
-  values of NOTES.md on the paper profile (271 / 241 / 277).
+  values of docs/algorithm.md ("Reference optima") on the paper profile (271 / 241 / 277).
 - C_turns: interior points where consecutive moves are not parallel (non-zero cross product).
 - C_end: Euclidean distance in metres from the path's last point to the goal (0 when it arrives).
 - C_threat: metres flown inside soft threat areas (a move counts half for each end inside one).

@@ -1,6 +1,6 @@
 """Obstacle shapes as closed sets: inflation, point containment, exact segment tests and distances.
 
-Every test treats touching as a collision (NOTES.md, "Geometry conventions"): a point on a surface is
+Every test treats touching as a collision (docs/algorithm.md, "Geometry conventions"): a point on a surface is
 inside, a segment that grazes a face hits. ``EPS`` absorbs floating-point noise in grid coordinates such
 as ``0.1 * i``, always on the side of safety.
 """

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from .errors import MissionFileError, PlanningError
 from .flightpath import FlightPath, flight_path
-from .planners.base import PlanResult, Planner, make_planner, planner_class
+from .planners.base import PlanResult, Planner, Termination, make_planner, planner_specs
 from .grid import BASE_BYTES_PER_POINT, estimate_bytes
 from .problem import PlanningProblem, build_problem
 from .spec import MissionSpec
@@ -33,8 +33,7 @@ def planner_for(spec: MissionSpec, name: str | None = None, **overrides: Any):
     """The planner named (default: the mission's). It gets the mission's parameters when it is the mission's
     algorithm, and the budget and CLI overrides (population, iterations, variant) wherever it takes them."""
     name = name or spec.planner.algorithm
-    params_cls = getattr(planner_class(name), "Params", None)
-    takes = {f.name for f in dataclasses.fields(params_cls)} if params_cls else set()
+    takes = planner_specs(name).param_names
     params: dict[str, Any] = dict(spec.planner.params) if name == spec.planner.algorithm else {}
     for key in ("population", "iterations"):
         if key in takes:
@@ -45,19 +44,18 @@ def planner_for(spec: MissionSpec, name: str | None = None, **overrides: Any):
 
 def problem_for(spec: MissionSpec, planner: str | None = None) -> PlanningProblem:
     """The planning problem, with the memory guard sized for the planner that will run on it."""
-    cls = planner_class(planner or spec.planner.algorithm)
-    return build_problem(spec, bytes_per_point=BASE_BYTES_PER_POINT + getattr(cls, "bytes_per_point", 0.0))
+    specs = planner_specs(planner or spec.planner.algorithm)
+    return build_problem(spec, bytes_per_point=BASE_BYTES_PER_POINT + specs.bytes_per_point)
 
 
 def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) -> None:
     """The memory guard for the planner's working set: the grid plus what the planner holds (a swarm's paths,
     pairwise distances and history grow with population and iterations) must fit ``grid.max_memory_mb``,
     else MissionFileError (exit 2) before the planner allocates anything."""
-    working_set = getattr(planner, "working_set_bytes", None)
-    if working_set is None:  # the exact searches: their per-point working set is in the grid's estimate
+    need_mb = planner.working_set_bytes(problem) / 2**20
+    if need_mb <= 0:  # the exact searches: their per-point working set is in the grid's estimate
         return
-    grid_mb = estimate_bytes(spec, BASE_BYTES_PER_POINT + getattr(planner, "bytes_per_point", 0.0)) / 2**20
-    need_mb = working_set(problem) / 2**20
+    grid_mb = estimate_bytes(spec, BASE_BYTES_PER_POINT + planner.specs.bytes_per_point) / 2**20
     if grid_mb + need_mb > spec.grid.max_memory_mb:
         p = planner.params  # type: ignore[attr-defined]
         raise MissionFileError(
@@ -67,13 +65,14 @@ def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) 
 
 
 def solve(spec: MissionSpec, planner: str | None = None, seed: int | None = None,
-          problem: PlanningProblem | None = None, **overrides: Any) -> PlanResult:
-    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first."""
+          problem: PlanningProblem | None = None, until: Termination | None = None, **overrides: Any) -> PlanResult:
+    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first. ``until``
+    stops an iterative planner early (a time budget or a cancel; default: its iterations)."""
     seed = spec.planner.seed if seed is None else seed
     problem = problem or problem_for(spec, planner)
     algorithm = planner_for(spec, planner, **overrides)
     check_memory(spec, problem, algorithm)
-    result = algorithm.solve(problem, np.random.default_rng(seed))
+    result = algorithm.solve(problem, np.random.default_rng(seed), until)
     return dataclasses.replace(result, seed=seed)
 
 

@@ -15,7 +15,6 @@ matplotlib is imported inside the functions, so importing this module (and the C
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,7 @@ from numpy.typing import NDArray
 from .errors import UsageError
 from .geometry import Box, Cylinder, Solid, World
 from .pipeline import PipelineResult, solve
-from .planners.base import PlanResult, planner_class
+from .planners.base import PlanResult, planner_class, planner_specs
 from .problem import PlanningProblem, build_problem
 from .spec import MissionSpec
 
@@ -558,11 +557,6 @@ def parse_planner_entry(entry: str, variant: str | None = None) -> tuple[str, st
     return name, (var or variant)
 
 
-def _iterates(name: str) -> bool:
-    params = getattr(planner_class(name), "Params", None)
-    return params is not None and "iterations" in {f.name for f in dataclasses.fields(params)}
-
-
 def collect_histories(spec: MissionSpec, entries: Sequence[str], seeds: Sequence[int], *,
                       population: int | None = None, iterations: int | None = None,
                       variant: str | None = None, problem: PlanningProblem | None = None) -> list[HistoryRuns]:
@@ -573,7 +567,7 @@ def collect_histories(spec: MissionSpec, entries: Sequence[str], seeds: Sequence
     runs = []
     for entry in entries:
         name, var = parse_planner_entry(entry, variant)
-        iterates = _iterates(name)
+        iterates = planner_specs(name).iterative
         results = tuple(solve(spec, name, seed, problem, population=population, iterations=iterations,
                               variant=var) for seed in (seeds if iterates else seeds[:1]))
         runs.append(HistoryRuns(f"{name} ({results[0].variant})", results, iterates))

@@ -3,7 +3,7 @@
 # flight.corridor_m: how far it may stray from the planned path (measured on PX4 and ArduPilot SITL,
 # docs/benchmarks.md); plans keep corridor_m of clearance beyond the safety margin. Map 1's 1.5 m gap
 # between its front obstacle and wall needs safety_margin_m + corridor_m < 0.75.
-# Paper (Sharma et al.), Tables 2-3: Map 3. Typo in obstacle 1 fixed per NOTES.md.
+# Paper (Sharma et al.), Tables 2-3: Map 3. Typo in obstacle 1 fixed (docs/algorithm.md, "Maps (Tables 2-4)").
 name: map3-flight
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_amsl_m: 488.0}
 bounds:

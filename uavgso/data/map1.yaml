@@ -1,6 +1,6 @@
 # The demo's mission: Map 1 of the paper as flown (missions/flight/map1.yaml): safety margin 0.1 m,
 # corridor 0.6 m (plans keep that clearance beyond the margin; fly holds the vehicle outside it).
-# Paper (Sharma et al.), Tables 2-3: Map 1. Typo in obstacle 1 fixed per NOTES.md.
+# Paper (Sharma et al.), Tables 2-3: Map 1. Typo in obstacle 1 fixed (docs/algorithm.md, "Maps (Tables 2-4)").
 name: map1
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_amsl_m: 488.0}
 bounds:

@@ -3,7 +3,7 @@
 Source: Simon, "Biogeography-based optimization", IEEE Trans. Evolutionary Computation 12(6), 2008, as
 applied to UAV/UCAV path planning by Zhu and Duan, "Chaotic predator-prey biogeography-based optimization
 approach for UCAV path planning", Aerospace Science and Technology 32, 2014 (its BBO core; the chaotic and
-predator-prey extensions are not used). BBO is a continuous optimiser; as NOTES.md ("Baselines, fairly")
+predator-prey extensions are not used). BBO is a continuous optimiser; as docs/algorithm.md ("Baselines, fairly")
 asks, this one runs on mGSO's representation, cost, initial paths and operators (``SwarmContext``), with
 the same evaluation count; only the control logic is BBO's.
 
@@ -35,14 +35,12 @@ Evaluations: one per initial path and one per habitat and generation, n * (iter_
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import PlanningProblem
-from .base import PlanResult, make_result
-from .swarm import SwarmParams, SwarmPlanner, context_for
+from .base import PlannerSpecs
+from .swarm import Path, SwarmContext, SwarmParams, SwarmPlanner
 
 
 @dataclass(frozen=True)
@@ -102,42 +100,45 @@ def draw_change(lam: float, m: float, rng: np.random.Generator) -> tuple[bool, b
             return bool(imm), bool(mut)
 
 
+@dataclass
+class _Habitats:
+    habitats: list[Path]
+    costs: np.ndarray
+    lam: np.ndarray
+    mu: np.ndarray
+    m: np.ndarray
+
+
 class BBOPlanner(SwarmPlanner):
     """BBO on grid paths; see the module docstring."""
 
     name = "bbo"
-    Params = BBOParams
+    specs = PlannerSpecs(stochastic=True, iterative=True, params=BBOParams)
 
-    def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
-        p = self.params.resolved()
-        ctx = context_for(problem, rng, p)
-        n = p.population
-        habitats = [ctx.initial_path() for _ in range(n)]
-        costs = np.array([ctx.cost(h) for h in habitats])
-        lam, mu = migration_rates(n, p.immigration_max, p.emigration_max)
-        m = mutation_rates(n, p.immigration_max, p.emigration_max, p.m_max)
-        history: list[float] = []
-        for _ in range(p.iterations):
-            order = np.argsort(costs, kind="stable")
-            ranked = [habitats[k] for k in order]
-            ranked_costs = costs[order]
-            new_paths, new_costs = [], np.empty(n)
-            for i in range(n):
-                imm, mut = draw_change(lam[i], m[i], rng)
-                path = ranked[i]
-                j = choose_emigrant(i, mu, rng) if imm else None
-                if j is not None:
-                    path = ctx.toward(path, ranked[j])
-                if mut or j is None:
-                    path = ctx.mutate(path)
-                new_paths.append(path)
-                new_costs[i] = ctx.cost(path)
-            if p.n_elite:
-                worst = np.argsort(new_costs, kind="stable")[n - p.n_elite:][::-1]
-                for e, w in enumerate(worst):
-                    new_paths[w], new_costs[w] = ranked[e], ranked_costs[e]
-            habitats, costs = new_paths, new_costs
-            history.append(ctx.best_cost)
-        return make_result(self, problem, ctx.best_path, seed=None, evaluations=ctx.evaluations,
-                           history=history, started=started, params=asdict(p))
+    def start(self, ctx: SwarmContext, p: BBOParams, paths: list[Path], costs: np.ndarray) -> _Habitats:
+        lam, mu = migration_rates(p.population, p.immigration_max, p.emigration_max)
+        m = mutation_rates(p.population, p.immigration_max, p.emigration_max, p.m_max)
+        return _Habitats(paths, costs, lam, mu, m)
+
+    def step(self, ctx: SwarmContext, p: BBOParams, s: _Habitats, t: int) -> None:
+        """Rank the habitats; each immigrates from an emigrant (Case 1) and/or mutates; the elites survive."""
+        rng, n = ctx.rng, p.population
+        order = np.argsort(s.costs, kind="stable")
+        ranked = [s.habitats[k] for k in order]
+        ranked_costs = s.costs[order]
+        new_paths, new_costs = [], np.empty(n)
+        for i in range(n):
+            imm, mut = draw_change(s.lam[i], s.m[i], rng)
+            path = ranked[i]
+            j = choose_emigrant(i, s.mu, rng) if imm else None
+            if j is not None:
+                path = ctx.toward(path, ranked[j])
+            if mut or j is None:
+                path = ctx.mutate(path)
+            new_paths.append(path)
+            new_costs[i] = ctx.cost(path)
+        if p.n_elite:
+            worst = np.argsort(new_costs, kind="stable")[n - p.n_elite:][::-1]
+            for e, w in enumerate(worst):
+                new_paths[w], new_costs[w] = ranked[e], ranked_costs[e]
+        s.habitats, s.costs = new_paths, new_costs

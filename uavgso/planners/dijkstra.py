@@ -2,7 +2,7 @@
 
 Source: Dijkstra, "A note on two problems in connexion with graphs", Numerische Mathematik 1 (1959). The
 paper's Dijkstra evidently minimised length only (mGSO beats it in the paper's Table 5, impossible for an
-exact optimum of the same cost; NOTES.md, "Baselines, fairly"). So this planner minimises
+exact optimum of the same cost; docs/algorithm.md, "Baselines, fairly"). So this planner minimises
 k1*C_fuel + k_threat*C_threat over 6-connected paths, ignores k2 while searching, and reports the full
 shared cost (``uavgso.cost``) of the path it finds. ``optimal`` is the turn-aware exact optimum.
 
@@ -22,7 +22,7 @@ Many paths share the shortest length, and their turn counts differ a lot, so the
 Measured cost / optimum at step 0.25 on Maps 1 / 2 / 3 (benchmarks/bench_optimal.py): first 1.088 / 1.022 /
 1.114; fewest_turns 1.000 / 1.000 / 1.000; random (median of seeds 0-9) 1.90 / 1.89 / 1.89. On the paper
 profile: first 1.007 / 1.004 / 1.007, random 1.18 / 1.12 / 1.20 (the paper's Dijkstra: about 1.14 / 1.06 /
-1.12 of the optima in NOTES.md).
+1.12 of the optima in docs/algorithm.md, "Reference optima").
 
 ``evaluations`` counts settled cells (settled (cell, axis) states for ``fewest_turns``); ``history`` holds
 the path's total cost. Distances are exact integers whenever the cost components are integer multiples of a
@@ -42,7 +42,7 @@ from numba import njit
 from ..errors import PlanningError, UsageError
 from ..problem import PlanningProblem
 from ._heap import CLOSED, heap_pop, heap_set
-from .base import PlanResult, make_result
+from .base import PlannerSpecs, PlanResult, Termination, make_result, refuse_if_cancelled
 from .optimal import BYTES_PER_POINT, edge_costs, turn_search
 
 TIE_BREAKS = ("first", "fewest_turns", "random")
@@ -164,8 +164,9 @@ class DijkstraPlanner:
     """Shortest path by fuel (+ threat) only; the variant names the tie-break."""
 
     name = "dijkstra"
-    Params = Params
-    bytes_per_point = BYTES_PER_POINT  # the fewest_turns tie-break searches (cell, axis) states
+    # the fewest_turns tie-break searches (cell, axis) states; the random one draws from the rng but, a
+    # study of tie-breaks, is benchmarked once like the other exact searches
+    specs = PlannerSpecs(stochastic=False, iterative=False, bytes_per_point=BYTES_PER_POINT, params=Params)
 
     def __init__(self, params: Params = Params()) -> None:
         self.params = params
@@ -174,8 +175,13 @@ class DijkstraPlanner:
     def variant(self) -> str:
         return self.params.tie_break
 
-    def solve(self, problem: PlanningProblem, rng: np.random.Generator | None = None) -> PlanResult:
+    def working_set_bytes(self, problem: PlanningProblem) -> float:
+        return 0.0  # all per grid point (specs.bytes_per_point)
+
+    def solve(self, problem: PlanningProblem, rng: np.random.Generator | None = None,
+              until: Termination | None = None) -> PlanResult:
         started = time.perf_counter()
+        refuse_if_cancelled(self, until)
         if problem.weights.k1 <= 0:
             raise UsageError("planner dijkstra: needs k1 > 0 (it minimises fuel)")
         g = problem.grid

@@ -5,7 +5,7 @@ improved form applied to UAV/UCAV path planning by Wang et al. (Wang, Chu and Mi
 path planning for UCAV using an improved bat algorithm", Aerospace Science and Technology, 2016; after
 Wang et al., "A bat algorithm with mutation for UCAV path planning", 2012), which adds a DE-style mutation
 between bats (x_r1 + F (x_r2 - x_r3)) to Yang's frequency, loudness and pulse-rate scheme. IBA is a
-continuous optimiser; as NOTES.md ("Baselines, fairly") asks, this one runs on mGSO's representation,
+continuous optimiser; as docs/algorithm.md ("Baselines, fairly") asks, this one runs on mGSO's representation,
 cost, initial paths and operators (``SwarmContext``), with the same evaluation count; only the control logic
 is the bat algorithm's.
 
@@ -41,14 +41,12 @@ Evaluations: one per initial path and one per bat and iteration, n * (iter_max +
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import PlanningProblem
-from .base import PlanResult, make_result
-from .swarm import Path, SwarmContext, SwarmParams, SwarmPlanner, context_for
+from .base import PlannerSpecs
+from .swarm import Path, SwarmContext, SwarmParams, SwarmPlanner
 
 
 @dataclass(frozen=True)
@@ -92,11 +90,19 @@ def de_partners(i: int, n: int, rng: np.random.Generator) -> tuple[int, int, int
     return int(r1), int(r2), int(r3)
 
 
+@dataclass
+class _Bats:
+    bats: list[Path]
+    costs: np.ndarray
+    loudness: np.ndarray
+    pulse: np.ndarray
+
+
 class IBAPlanner(SwarmPlanner):
     """Improved bat algorithm on grid paths; see the module docstring."""
 
     name = "iba"
-    Params = IBAParams
+    specs = PlannerSpecs(stochastic=True, iterative=True, params=IBAParams)
 
     def _candidate(self, i: int, bats: list[Path], costs: np.ndarray, pulse: float, ctx: SwarmContext,
                    rng: np.random.Generator) -> Path:
@@ -112,24 +118,16 @@ class IBAPlanner(SwarmPlanner):
         r1, r2, r3 = partners
         return ctx.toward(bats[r1], bats[r2] if costs[r2] <= costs[r3] else bats[r3])
 
-    def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
-        p = self.params.resolved()
-        ctx = context_for(problem, rng, p)
-        n = p.population
-        bats = [ctx.initial_path() for _ in range(n)]
-        costs = np.array([ctx.cost(b) for b in bats])
-        loudness = np.full(n, p.loudness0)
-        pulse = np.full(n, p.pulse_rate0)
-        history: list[float] = []
-        for t in range(1, p.iterations + 1):
-            for i in range(n):
-                new = self._candidate(i, bats, costs, pulse[i], ctx, rng)
-                c = ctx.cost(new)
-                if rng.random() < loudness[i] and c < costs[i]:
-                    bats[i], costs[i] = new, c
-                    loudness[i] *= p.alpha
-                    pulse[i] = pulse_rate(p.pulse_rate0, p.gamma, t)
-            history.append(ctx.best_cost)
-        return make_result(self, problem, ctx.best_path, seed=None, evaluations=ctx.evaluations,
-                           history=history, started=started, params=asdict(p))
+    def start(self, ctx: SwarmContext, p: IBAParams, paths: list[Path], costs: np.ndarray) -> _Bats:
+        return _Bats(paths, costs, np.full(p.population, p.loudness0), np.full(p.population, p.pulse_rate0))
+
+    def step(self, ctx: SwarmContext, p: IBAParams, s: _Bats, t: int) -> None:
+        """Each bat proposes a candidate; it is kept when better and the bat is loud enough (Yang's t is 1-based)."""
+        rng = ctx.rng
+        for i in range(p.population):
+            new = self._candidate(i, s.bats, s.costs, s.pulse[i], ctx, rng)
+            c = ctx.cost(new)
+            if rng.random() < s.loudness[i] and c < s.costs[i]:
+                s.bats[i], s.costs[i] = new, c
+                s.loudness[i] *= p.alpha
+                s.pulse[i] = pulse_rate(p.pulse_rate0, p.gamma, t + 1)

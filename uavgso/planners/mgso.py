@@ -2,7 +2,8 @@
 
 Source: Pandey, Pandey, Bansal, "Three-dimensional path planning for unmanned aerial vehicles using
 glowworm swarm optimization algorithm" (Algorithm 3, eqs. 5-9, Sect. 3.3), on the GSO of Krishnanand and
-Ghose (2009). Readings of the paper's gaps and typos follow NOTES.md; each is a parameter here.
+Ghose (2009). Readings of the paper's gaps and typos follow docs/algorithm.md ("Readings of the paper");
+each is a parameter here.
 
 Two named variants, both first-class:
 - ``paper``: the algorithm as written (Algorithm 2 paths, Case 1 crossover / Case 2 mutation).
@@ -34,14 +35,12 @@ Evaluations: one per initial path and one per moved glowworm, n * (iter_max + 1)
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..problem import PlanningProblem
-from .base import PlanResult, make_result
-from .swarm import SwarmParams, SwarmPlanner, context_for
+from .base import PlannerSpecs
+from .swarm import Path, SwarmContext, SwarmParams, SwarmPlanner
 
 
 @dataclass(frozen=True)
@@ -96,42 +95,42 @@ def update_ranges(ranges: np.ndarray, counts: np.ndarray, beta: float, n_t: int,
     return np.minimum(r_s, np.maximum(0.0, ranges + beta * (n_t - counts)))
 
 
+@dataclass
+class _Glowworms:
+    swarm: list[Path]
+    costs: np.ndarray
+    luciferin: np.ndarray
+    ranges: np.ndarray
+
+
 class MGSOPlanner(SwarmPlanner):
     """mGSO; see the module docstring."""
 
     name = "mgso"
-    Params = MGSOParams
+    specs = PlannerSpecs(stochastic=True, iterative=True, params=MGSOParams)
     pair_bytes = 40.0  # distances(): known, d and the previous d (float64), masks, endpoint differences
 
-    def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
-        p = self.params.resolved()
-        ctx = context_for(problem, rng, p)
+    def start(self, ctx: SwarmContext, p: MGSOParams, paths: list[Path], costs: np.ndarray) -> _Glowworms:
+        return _Glowworms(paths, costs, np.full(p.population, p.l0), np.full(p.population, p.r0))
+
+    def step(self, ctx: SwarmContext, p: MGSOParams, s: _Glowworms, t: int) -> None:
+        """Algorithm 3, one iteration: luciferin, then every move against that snapshot, then the ranges."""
         n = p.population
-        swarm = [ctx.initial_path() for _ in range(n)]
-        costs = np.array([ctx.cost(s) for s in swarm])
-        luciferin = np.full(n, p.l0)
-        ranges = np.full(n, p.r0)
-        history: list[float] = []
-        for _ in range(p.iterations):
-            luciferin = update_luciferin(luciferin, costs, p.rho, p.gamma)
-            dist = ctx.distances(swarm, p.distance)
-            counts = np.zeros(n)
-            moved, moved_costs = [], np.empty(n)
-            for i in range(n):
-                nbrs = neighbours(i, dist, ranges, luciferin)
-                counts[i] = len(nbrs)
-                if len(nbrs):
-                    new = ctx.toward(swarm[i], swarm[choose_neighbour(i, nbrs, luciferin, rng)])
-                else:
-                    new = ctx.mutate(swarm[i])
-                c = ctx.cost(new)
-                if p.elitist and c > costs[i]:
-                    new, c = swarm[i], costs[i]
-                moved.append(new)
-                moved_costs[i] = c
-            swarm, costs = moved, moved_costs
-            ranges = update_ranges(ranges, counts, p.beta, p.n_t, p.r_s)
-            history.append(ctx.best_cost)
-        return make_result(self, problem, ctx.best_path, seed=None, evaluations=ctx.evaluations,
-                           history=history, started=started, params=asdict(p))
+        s.luciferin = update_luciferin(s.luciferin, s.costs, p.rho, p.gamma)
+        dist = ctx.distances(s.swarm, p.distance)
+        counts = np.zeros(n)
+        moved, moved_costs = [], np.empty(n)
+        for i in range(n):
+            nbrs = neighbours(i, dist, s.ranges, s.luciferin)
+            counts[i] = len(nbrs)
+            if len(nbrs):
+                new = ctx.toward(s.swarm[i], s.swarm[choose_neighbour(i, nbrs, s.luciferin, ctx.rng)])
+            else:
+                new = ctx.mutate(s.swarm[i])
+            c = ctx.cost(new)
+            if p.elitist and c > s.costs[i]:
+                new, c = s.swarm[i], s.costs[i]
+            moved.append(new)
+            moved_costs[i] = c
+        s.swarm, s.costs = moved, moved_costs
+        s.ranges = update_ranges(s.ranges, counts, p.beta, p.n_t, p.r_s)

@@ -42,7 +42,7 @@ from ..cost import CostWeights
 from ..errors import PlanningError
 from ..problem import PlanningProblem
 from ._heap import CLOSED, heap_pop, heap_set
-from .base import PlanResult, make_result
+from .base import PlannerSpecs, PlanResult, Termination, make_result, refuse_if_cancelled
 
 BYTES_PER_POINT = 3 * 56  # working set per grid point when every state is touched (for build_problem)
 _MAX_UNITS = 1 << 40  # largest single cost component, in units, for the integer form
@@ -229,10 +229,15 @@ class OptimalPlanner:
 
     name = "optimal"
     variant = "exact"
-    bytes_per_point = BYTES_PER_POINT
+    specs = PlannerSpecs(stochastic=False, iterative=False, bytes_per_point=BYTES_PER_POINT)
 
-    def solve(self, problem: PlanningProblem, rng: np.random.Generator | None = None) -> PlanResult:
+    def working_set_bytes(self, problem: PlanningProblem) -> float:
+        return 0.0  # all per grid point (specs.bytes_per_point)
+
+    def solve(self, problem: PlanningProblem, rng: np.random.Generator | None = None,
+              until: Termination | None = None) -> PlanResult:
         started = time.perf_counter()
+        refuse_if_cancelled(self, until)
         sol = solve_exact(problem)
         res = make_result(self, problem, sol.path_flat, seed=None, evaluations=sol.settled,
                           history=[], started=started, params={})

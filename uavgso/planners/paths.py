@@ -207,7 +207,7 @@ def _tail_to_goal(p, free, shape, goal, nv_max, keep_p, slide, rng, mark):
 
 @njit(cache=True)
 def crossover(pi, pj, free, shape, start, goal, nv_max, keep_p, slide, n_tries, rng, mark):
-    """Case 1: move path i toward the better path j (NOTES.md, "Path operators")."""
+    """Case 1: move path i toward the better path j (docs/algorithm.md, "Path operators")."""
     for b in range(pj.shape[0]):
         mark[pj[b]] = b
     na = 0

@@ -2,7 +2,7 @@
 
 Source: Kennedy and Eberhart, "Particle swarm optimization" (Proc. IEEE ICNN 1995), with the inertia
 weight of Shi and Eberhart, "A modified particle swarm optimizer" (IEEE CEC 1998), decreasing linearly over
-the run as they recommend. PSO is a continuous optimiser; as NOTES.md ("Baselines, fairly") asks, this one
+the run as they recommend. PSO is a continuous optimiser; as docs/algorithm.md ("Baselines, fairly") asks, this one
 runs on mGSO's representation (cell lists from the start), cost, initial paths (Algorithm 2) and operators
 (``SwarmContext``), with the same evaluation count; only the control logic is PSO's.
 
@@ -30,14 +30,12 @@ Evaluations: one per initial path and one per particle move, n * (iter_max + 1) 
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import PlanningProblem
-from .base import PlanResult, make_result
-from .swarm import SwarmParams, SwarmPlanner, context_for
+from .base import PlannerSpecs
+from .swarm import Path, SwarmContext, SwarmParams, SwarmPlanner
 
 
 @dataclass(frozen=True)
@@ -64,40 +62,41 @@ def move_weights(w: float, c1: float, c2: float, r1: float, r2: float, at_pbest:
     return np.array([w, 0.0 if at_pbest else c1 * r1, 0.0 if at_gbest else c2 * r2])
 
 
+@dataclass
+class _Particles:
+    xs: list[Path]
+    costs: np.ndarray
+    pbest: list[Path]
+    pcost: np.ndarray
+
+
 class PSOPlanner(SwarmPlanner):
     """PSO on grid paths; see the module docstring."""
 
     name = "pso"
-    Params = PSOParams
+    specs = PlannerSpecs(stochastic=True, iterative=True, params=PSOParams)
 
-    def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
-        p = self.params.resolved()
-        ctx = context_for(problem, rng, p)
-        n = p.population
-        xs = [ctx.initial_path() for _ in range(n)]
-        costs = np.array([ctx.cost(x) for x in xs])
-        pbest, pcost = list(xs), costs.copy()
-        history: list[float] = []
-        for t in range(p.iterations):
-            w = inertia_weight(t, p.iterations, p.w_start, p.w_end)
-            g = int(np.argmin(pcost))
-            gbest = pbest[g]
-            for i in range(n):
-                r1, r2 = rng.random(2)
-                weights = move_weights(w, p.c1, p.c2, r1, r2, np.array_equal(xs[i], pbest[i]),
-                                       np.array_equal(xs[i], gbest))
-                move = int(rng.choice(3, p=weights / weights.sum()))
-                if move == 0:
-                    new = ctx.mutate(xs[i])
-                elif move == 1:
-                    new = ctx.toward(xs[i], pbest[i])
-                else:
-                    new = ctx.toward(xs[i], gbest)
-                c = ctx.cost(new)
-                xs[i], costs[i] = new, c
-                if c < pcost[i]:
-                    pbest[i], pcost[i] = new, c
-            history.append(ctx.best_cost)
-        return make_result(self, problem, ctx.best_path, seed=None, evaluations=ctx.evaluations,
-                           history=history, started=started, params=asdict(p))
+    def start(self, ctx: SwarmContext, p: PSOParams, paths: list[Path], costs: np.ndarray) -> _Particles:
+        return _Particles(paths, costs, list(paths), costs.copy())
+
+    def step(self, ctx: SwarmContext, p: PSOParams, s: _Particles, t: int) -> None:
+        """Each particle moves by inertia (mutation), toward its own best or toward the swarm's best.
+        The inertia schedule runs over the ``iterations`` parameter (a time budget may stop it sooner)."""
+        rng = ctx.rng
+        w = inertia_weight(t, p.iterations, p.w_start, p.w_end)
+        gbest = s.pbest[int(np.argmin(s.pcost))]
+        for i in range(p.population):
+            r1, r2 = rng.random(2)
+            weights = move_weights(w, p.c1, p.c2, r1, r2, np.array_equal(s.xs[i], s.pbest[i]),
+                                   np.array_equal(s.xs[i], gbest))
+            move = int(rng.choice(3, p=weights / weights.sum()))
+            if move == 0:
+                new = ctx.mutate(s.xs[i])
+            elif move == 1:
+                new = ctx.toward(s.xs[i], s.pbest[i])
+            else:
+                new = ctx.toward(s.xs[i], gbest)
+            c = ctx.cost(new)
+            s.xs[i], s.costs[i] = new, c
+            if c < s.pcost[i]:
+                s.pbest[i], s.pcost[i] = new, c

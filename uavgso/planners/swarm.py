@@ -1,13 +1,18 @@
-"""What every swarm planner shares: the compiled grid views, the path operators bound to one problem and
-RNG, cost evaluation with an evaluation counter, the global best, and path distances.
+"""What every swarm planner shares: one template for a run, the compiled grid views, the path operators bound
+to one problem and RNG, cost evaluation with an evaluation counter, the global best, and path distances.
 
-mGSO, PSO, IBA and BBO differ only in their control logic; this class gives them the same representation
-(flat-index cell lists from the start), the same cost, the same initial paths and operators.
+mGSO, PSO, IBA and BBO differ only in their control logic; :class:`SwarmPlanner` gives them the same
+representation (flat-index cell lists from the start), the same cost, the same initial population and
+operators, and the same run: ``start`` (the planner's state around the evaluated initial population),
+``step`` once per iteration until the :class:`~uavgso.planners.base.Termination` condition holds, and the
+result (the best path any evaluation found, its history per iteration).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,6 +20,7 @@ from numpy.typing import NDArray
 from ..cost import cost_terms
 from ..problem import PlanningProblem
 from . import paths as ops
+from .base import PlanResult, PlannerSpecs, Termination, make_result
 
 Path = NDArray[np.int64]
 
@@ -70,18 +76,44 @@ class SwarmParams:
 
 
 class SwarmPlanner:
-    """Base of the swarm planners: stores its ``Params`` (constructors do nothing else)."""
+    """Base of the swarm planners: stores its parameters (constructors do nothing else) and runs the template.
+
+    A subclass sets ``name`` and ``specs`` (with its ``Params``), and defines :meth:`start` and :meth:`step`.
+    """
 
     name: str
-    Params: type[SwarmParams] = SwarmParams
+    specs: ClassVar[PlannerSpecs] = PlannerSpecs(stochastic=True, iterative=True, params=SwarmParams)
     pair_bytes: float = 0.0  # memory per pair of members (mGSO's distance matrices)
 
     def __init__(self, params: SwarmParams | None = None) -> None:
-        self.params = params if params is not None else self.Params()
+        self.params = params if params is not None else self.specs.params()  # type: ignore[misc]
 
     @property
     def variant(self) -> str:
         return self.params.variant
+
+    def start(self, ctx: "SwarmContext", p: Any, paths: list[Path], costs: NDArray[np.float64]) -> Any:
+        """The planner's state around the initial population (``paths``, evaluated as ``costs``)."""
+        raise NotImplementedError
+
+    def step(self, ctx: "SwarmContext", p: Any, state: Any, t: int) -> None:
+        """Iteration ``t`` (0-based): move the population in ``state``, evaluating each new path once."""
+        raise NotImplementedError
+
+    def solve(self, problem: PlanningProblem, rng: np.random.Generator,
+              until: Termination | None = None) -> PlanResult:
+        started = time.perf_counter()
+        p = self.params.resolved()
+        ctx = context_for(problem, rng, p)
+        paths = [ctx.initial_path() for _ in range(p.population)]
+        state = self.start(ctx, p, paths, np.array([ctx.cost(x) for x in paths]))
+        until = until or Termination()
+        history: list[float] = []
+        while not until.stops(len(history), started, p.iterations):
+            self.step(ctx, p, state, len(history))
+            history.append(ctx.best_cost)
+        return make_result(self, problem, ctx.best_path, seed=None, evaluations=ctx.evaluations,
+                           history=history, started=started, params=asdict(p))
 
     def working_set_bytes(self, problem: PlanningProblem) -> float:
         """An estimate of the memory :meth:`solve` holds beyond the grid (constants above), for the memory
