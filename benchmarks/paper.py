@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uavgso.bench import (Progress, Run, convergence_columns, convergence_table, default_jobs, load_missions,
-                          make_tasks, report_iterations, run_bench, summarize, summary_table)
+from uavgso.bench import (Run, convergence_columns, convergence_table, default_jobs, load_missions,
+                          make_tasks, progress_bar, report_iterations, run_bench, summarize, summary_table)
 from uavgso.bench_plots import convergence_plots, plot_name
 from uavgso.scenarios import SCENARIOS, generate
 
@@ -363,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks = experiment_tasks(seeds)
     print(f"paper benchmark: {len(tasks)} runs, checkpoint {checkpoint}", file=sys.stderr)
     runs = run_bench(tasks, jobs=jobs, scheduler=args.scheduler, checkpoint=checkpoint,
-                     progress=Progress(len(tasks), label="paper", lines_every=max(1, len(tasks) // 50)))
+                     progress=progress_bar(len(tasks), label="paper", lines_every=max(1, len(tasks) // 50)))
     if args.json:
         args.json.write_text(json.dumps(runs) + "\n", encoding="utf-8")
     write_report(runs, out, images, seeds, jobs, args.scheduler)

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavgso.bench import Progress, default_jobs, make_tasks, run_bench, warm_up
+from uavgso.bench import default_jobs, make_tasks, progress_bar, run_bench, warm_up
 from uavgso.spec import CostSpec, GridSpec, MissionSpec, load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         ck.parent.mkdir(parents=True, exist_ok=True)
         print(f"scale: parameter study, {len(tasks)} runs, checkpoint {ck}", file=sys.stderr)
         runs = run_bench(tasks, jobs=args.jobs or default_jobs(), checkpoint=ck,
-                         progress=Progress(len(tasks), label="params", lines_every=max(1, len(tasks) // 20)))
+                         progress=progress_bar(len(tasks), label="params", lines_every=max(1, len(tasks) // 20)))
         plot = args.images / "parameter-study.png"
         param_plot(runs, plot, maps, study)
         rel = os.path.relpath(plot, args.markdown.parent) if args.markdown else str(plot)

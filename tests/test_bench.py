@@ -3,6 +3,7 @@ and the cross-planner facts every benchmark must show (nothing beats ``optimal``
 
 from __future__ import annotations
 
+import io
 import json
 
 import numpy as np
@@ -186,3 +187,29 @@ def test_scale_script_parameter_plan():
     # optimal on map1 and map1[k2=5]; mgso x 2 variants: base, population 10, rho 0.9, k2 5
     assert sum(t.planner == "optimal" for t in tasks) == 2 and sum(t.planner == "mgso" for t in tasks) == 8
     assert {t.params for t in tasks} == {(), (("rho", 0.9),)}
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_the_progress_bar_draws_on_a_terminal_only():
+    for stream, drawn in ((io.StringIO(), False), (_Terminal(), True)):
+        with bench.progress_bar(3, stream) as bar:
+            bar.update(2)
+            bar.update()
+        text = stream.getvalue()
+        assert ("3/3" in text and "bench" in text) is drawn
+        assert drawn or text == ""
+
+
+def test_a_log_gets_a_plain_line_every_so_many_runs():
+    stream = io.StringIO()
+    with bench.progress_bar(7, stream, label="paper", lines_every=3) as bar:
+        bar.update(2)  # e.g. the runs a checkpoint already holds
+        for _ in range(5):
+            bar.update()
+    assert stream.getvalue() == "paper: 3/7 runs\npaper: 6/7 runs\npaper: 7/7 runs\n"
+    with bench.progress_bar(7, _Terminal(), lines_every=3) as bar:  # a terminal gets the bar instead
+        bar.update(7)

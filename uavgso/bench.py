@@ -26,9 +26,10 @@ import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Protocol, TextIO
 
 import numpy as np
+from tqdm import tqdm
 
 from .errors import UsageError
 from .planners.base import PLANNERS, planner_specs
@@ -125,30 +126,43 @@ def run_task(task: Task) -> Run:
     return run
 
 
-class Progress:
-    """A one-line progress bar on a stream, drawn only when it is a terminal; elsewhere silent, or, with
-    ``lines_every`` > 0, one plain line every that many runs (for long jobs whose log goes to a file)."""
+class ProgressBar(Protocol):
+    def update(self, n: int = 1) -> Any: ...
 
-    def __init__(self, total: int, stream: TextIO | None = None, label: str = "bench", lines_every: int = 0) -> None:
-        self.total, self.done, self.label = total, 0, label
-        self.stream = stream if stream is not None else sys.stderr
-        self.active = total > 0 and bool(getattr(self.stream, "isatty", lambda: False)())
-        self.lines_every = lines_every
+    def close(self) -> None: ...
+
+
+class _LogLines:
+    """One plain line every ``every`` runs and at the last, for a log that goes to a file (no bar)."""
+
+    def __init__(self, total: int, stream: TextIO, label: str, every: int) -> None:
+        self.total, self.stream, self.label, self.every, self.n = total, stream, label, every, 0
 
     def update(self, n: int = 1) -> None:
-        before = self.done
-        self.done += n
-        if not self.active and self.lines_every > 0:
-            if self.done // self.lines_every > before // self.lines_every or self.done == self.total:
-                self.stream.write(f"{self.label}: {self.done}/{self.total} runs\n")
-                self.stream.flush()
-        if self.active:
-            width = 30
-            fill = int(width * self.done / self.total)
-            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total}")
-            if self.done >= self.total:
-                self.stream.write("\n")
+        before, self.n = self.n, self.n + n
+        if self.n // self.every > before // self.every or (self.n == self.total and n > 0):
+            self.stream.write(f"{self.label}: {self.n}/{self.total} runs\n")
             self.stream.flush()
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> "_LogLines":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def progress_bar(total: int, stream: TextIO | None = None, label: str = "bench",
+                 lines_every: int = 0) -> ProgressBar:
+    """A progress bar of ``total`` runs on ``stream`` (stderr), drawn only when it is a terminal; elsewhere
+    silent, or, with ``lines_every`` > 0, one plain line every that many runs (for long jobs whose log goes
+    to a file)."""
+    stream = stream if stream is not None else sys.stderr
+    if lines_every > 0 and not getattr(stream, "isatty", lambda: False)():
+        return _LogLines(total, stream, label, lines_every)
+    return tqdm(total=total, desc=label, unit="run", file=stream, disable=None, dynamic_ncols=True)
 
 
 def _read_checkpoint(path: Path) -> dict[str, Run]:
@@ -226,7 +240,7 @@ def _dask_results(todo: list[Task], scheduler: str) -> Iterable[tuple[Task, Run]
 
 
 def run_bench(tasks: Sequence[Task], *, jobs: int = 1, scheduler: str | None = None,
-              checkpoint: str | Path | None = None, progress: Progress | None = None,
+              checkpoint: str | Path | None = None, progress: ProgressBar | None = None,
               on_run: Callable[[Run], None] | None = None) -> list[Run]:
     """Run the tasks (locally over ``jobs`` processes, or on the Dask ``scheduler``); results in task order."""
     results: dict[int, Run] = {}
@@ -240,9 +254,9 @@ def run_bench(tasks: Sequence[Task], *, jobs: int = 1, scheduler: str | None = N
                 results[t.index] = done[t.key]
             else:
                 todo.append(t)
-    progress = progress or Progress(len(tasks))
+    bar = progress_bar(len(tasks)) if progress is None else progress  # closed when the runs are done
     if len(todo) < len(tasks):
-        progress.update(len(tasks) - len(todo))
+        bar.update(len(tasks) - len(todo))
     stream = ck.open("a", encoding="utf-8") if ck is not None else None
     try:
         source = _dask_results(todo, scheduler) if scheduler else _local_results(todo, jobs)
@@ -253,10 +267,11 @@ def run_bench(tasks: Sequence[Task], *, jobs: int = 1, scheduler: str | None = N
                 stream.flush()
             if on_run is not None:
                 on_run(run)
-            progress.update()
+            bar.update()
     finally:
         if stream is not None:
             stream.close()
+        bar.close()
     return [results[t.index] for t in tasks]
 
 

@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..bench import (DEFAULT_PLANNERS, Progress, default_jobs, load_missions, make_tasks, markdown_report,
+from ..bench import (DEFAULT_PLANNERS, default_jobs, progress_bar, load_missions, make_tasks, markdown_report,
                      run_bench)
 from ..errors import UsageError
 from ..scenarios import SCENARIOS
@@ -75,7 +75,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
         build_problem(spec)
     tasks = make_tasks(missions, _names(args.planners), args.seeds, variants, args.population, args.iterations)
     runs = run_bench(tasks, jobs=jobs, scheduler=args.scheduler, checkpoint=args.checkpoint,
-                     progress=Progress(len(tasks)))
+                     progress=progress_bar(len(tasks)))
     report = markdown_report(runs)
     if args.json:
         _write(args.json, json.dumps(runs, indent=1) + "\n")
