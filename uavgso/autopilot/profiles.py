@@ -45,8 +45,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import UsageError
-from .mavlink import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4
 from ..mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionType
+from .mavlink import MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4
 
 ItemForm = Callable[[MissionItem], MissionItem]
 

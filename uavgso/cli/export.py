@@ -9,10 +9,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..autopilot.profiles import PROFILES, profile_for
 from ..errors import UsageError
 from ..mission.items import MissionPlan
 from ..mission.planfile import write_plan
-from ..autopilot.profiles import PROFILES, profile_for
 from ..mission.source import load_mission_plan
 from ..mission.validate import NOTHING_TO_WRITE, require_mission_items
 from ..mission.wpl import write_wpl

@@ -15,10 +15,10 @@ import time
 from collections.abc import Iterable
 from typing import Any
 
+from ..autopilot import mavlink as c
+from ..autopilot.profiles import PROFILES, profile_for
 from ..errors import ConnectionTimeout, LinkError, UsageError
 from ..mission.items import GeoPoint
-from ..autopilot.profiles import PROFILES, profile_for
-from ..autopilot import mavlink as c
 from .address import ConnectionAddress, parse_address
 from .endpoint import MavEndpoint, Message, frame_is_signed
 

@@ -48,9 +48,9 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
+from ..autopilot.profiles import profile_for
 from ..errors import TransferError, UsageError
 from ..mission.items import MavMissionResult, MissionItem, MissionType
-from ..autopilot.profiles import profile_for
 from .connection import Connection
 from .endpoint import Message
 from .messages import describe_result, item_from_message, item_int_fields, type_name

@@ -22,9 +22,9 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from ..autopilot.profiles import profile_for
 from ..errors import TransferError, UsageError, VerificationError
 from ..mission.items import GeoPoint, MavMissionResult, MissionItem, MissionPlan, MissionType
-from ..autopilot.profiles import profile_for
 from .connection import Connection
 from .list_transfer import (MissionAckError, ProgressFn, RetryPolicy, TransferReport, ack_error, check_link,
                             checked_items, download_list, from_vehicle_to_us, read_back_diffs, timeout_error,

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mission.items import MissionItem
 from ..autopilot.profiles import AutopilotProfile
+from ..mission.items import MissionItem
 
 INT_FIELDS = ("frame", "command", "autocontinue", "x", "y", "mission_type")
 FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")

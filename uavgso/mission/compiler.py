@@ -25,11 +25,11 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..autopilot.profiles import AutopilotProfile, profile_for, renumber
 from ..errors import UsageError
 from ..geo import enu_to_geodetic
 from ..spec import MissionSpec
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan, MissionType
-from ..autopilot.profiles import AutopilotProfile, profile_for, renumber
 from .validate import validate_plan
 
 log = logging.getLogger(__name__)

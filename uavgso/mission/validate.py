@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import MissionFileError
 from ..autopilot.mavlink import GLOBAL_FRAMES
-from .items import GeoPoint, MavCmd, MissionItem, MissionPlan, MissionType
 from ..autopilot.profiles import AutopilotProfile, profile_for
+from ..errors import MissionFileError
+from .items import GeoPoint, MavCmd, MissionItem, MissionPlan, MissionType
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 INT32_MIN, INT32_MAX = -2**31, 2**31 - 1

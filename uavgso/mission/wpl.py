@@ -42,11 +42,11 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
+from ..autopilot.profiles import ARDUPILOT, profile_for, renumber
 from ..errors import MissionFileError, UsageError
 from ..files import read_text_file, write_text_file
 from .items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionPlan
 from .planfile import file_frame, file_xy, has_position, int_frame, known_command
-from ..autopilot.profiles import ARDUPILOT, profile_for, renumber
 from .validate import UINT16_MAX, command_name, home_problem, item_problem, validate_plan
 
 HEADER = "QGC WPL 110"

@@ -33,12 +33,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ..autopilot.mavlink import MAV_CMD_DO_SET_HOME
+from ..autopilot.navigation import navigation_for
 from ..errors import FlightError, MissionFileError, PlanningError, UsageError
 from ..geometry import World
 from ..mission.compiler import MIN_TAKEOFF_ALT_M, compile_flight_plan
 from ..mission.items import MissionPlan
-from ..autopilot.mavlink import MAV_CMD_DO_SET_HOME
-from ..autopilot.navigation import navigation_for
 from ..spec import MissionSpec
 from .accuracy import check_position_accuracy
 from .backend import PositionSample, fresh_position

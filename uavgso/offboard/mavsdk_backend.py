@@ -26,9 +26,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from ..autopilot import modes
 from ..errors import ConnectionTimeout, LinkError, UsageError
 from ..mission.items import GeoPoint
-from ..autopilot import modes
 from .backend import PendingCommand, PositionSample, VehicleGeo, VehicleStatus
 from .setpoints import Setpoint
 

@@ -28,11 +28,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import FlightError
-from ..mission.items import MavCmd, MissionPlan
-from ..autopilot.profiles import profile_for
 from ..autopilot import modes
 from ..autopilot.mavlink import MAVLINK_MSG_ID_MISSION_CURRENT
+from ..autopilot.profiles import profile_for
+from ..errors import FlightError
+from ..mission.items import MavCmd, MissionPlan
 from .backend import PendingCommand, PositionSample
 from .pymavlink_backend import PymavlinkBackend
 

@@ -21,9 +21,6 @@ import math
 import time
 from typing import Any
 
-from ..errors import LinkError
-from ..link.connection import Connection, Subscription
-from ..mission.items import GeoPoint
 from ..autopilot import modes
 from ..autopilot.mavlink import (MASK_POS_VEL_ACC_YAW, MASK_POS_VEL_YAW, MAV_CMD_COMPONENT_ARM_DISARM,
                                  MAV_CMD_DO_SET_MODE, MAV_CMD_MISSION_START, MAV_CMD_NAV_TAKEOFF,
@@ -31,6 +28,9 @@ from ..autopilot.mavlink import (MASK_POS_VEL_ACC_YAW, MASK_POS_VEL_YAW, MAV_CMD
                                  MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS, MAVLINK_MSG_ID_ESTIMATOR_STATUS,
                                  MAVLINK_MSG_ID_GLOBAL_POSITION_INT, MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
                                  MAVLINK_MSG_ID_HOME_POSITION, MAVLINK_MSG_ID_LOCAL_POSITION_NED, result_name)
+from ..errors import LinkError
+from ..link.connection import Connection, Subscription
+from ..mission.items import GeoPoint
 from .backend import PendingCommand, PositionSample, VehicleGeo, VehicleStatus
 from .setpoints import Setpoint
 

@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import FlightError, UsageError
 from ..autopilot import modes
+from ..errors import FlightError, UsageError
 from .backend import OffboardBackend, PendingCommand, PositionSample
 from .correction import CorrectionOptions, TrackingCorrection
 from .scheduler import RateScheduler, TickStats

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..mission.items import GeoPoint
 from ..sim.fake_autopilot import FakeAutopilot
 from ..sim.vehicle import ReceivedSetpoint, SimConfig, SimVehicle, spawn_below_start
-from ..mission.items import GeoPoint
 from ..spec import MissionSpec
 from .frames import LocalFrame, frame_from_vehicle
 

@@ -30,10 +30,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..mission.items import GeoPoint
 from ..autopilot import mavlink as c
 from ..link.address import ConnectionAddress, parse_address
 from ..link.endpoint import MavEndpoint, Message
+from ..mission.items import GeoPoint
 from .faults import FaultConfig, PacketGate, Rng
 from .mission_server import MissionServer
 from .vehicle_state import DEFAULT_HOME, VehicleState

@@ -24,11 +24,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from ..mission.items import MavMissionResult, MissionItem, MissionType
-from ..autopilot.profiles import profile_for
 from ..autopilot import mavlink as c
-from .faults import FaultConfig
+from ..autopilot.profiles import profile_for
 from ..link.messages import item_from_message, item_int_fields, result_name, type_name
+from ..mission.items import MavMissionResult, MissionItem, MissionType
+from .faults import FaultConfig
 from .vehicle_state import VehicleState
 
 log = logging.getLogger(__name__)

@@ -12,8 +12,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..geo import enu_to_geodetic, enu_to_ned, geodetic_to_enu, ned_to_enu
 from ..autopilot import mavlink as c
+from ..geo import enu_to_geodetic, enu_to_ned, geodetic_to_enu, ned_to_enu
 from ..link.endpoint import Message
 from ..mission.items import GeoPoint
 from ..spec import Home

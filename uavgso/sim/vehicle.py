@@ -57,9 +57,9 @@ from typing import Any
 
 import numpy as np
 
-from ..geo import enu_to_geodetic
 from ..autopilot import mavlink as c
 from ..autopilot.params import DEFAULTS, cruise_speed_m_s
+from ..geo import enu_to_geodetic
 from ..link.endpoint import Message
 from ..mission.items import GeoPoint
 from .auto_mission import MissionRunner

@@ -10,8 +10,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-from ..mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionType
 from ..autopilot import mavlink as c
+from ..mission.items import GeoPoint, MavCmd, MavFrame, MissionItem, MissionType
 
 #: PX4 SITL's default home (Zurich), used unless another is given.
 DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
