@@ -1,1 +1,2 @@
-"""Mission items, the compiler from planned waypoints, autopilot profiles and mission files."""
+"""Mission items, the compiler from planned waypoints, the checks every item passes, and mission files
+(what differs between autopilots is :mod:`uavgso.autopilot`)."""
