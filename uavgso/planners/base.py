@@ -95,7 +95,7 @@ class Termination:
         (``time.perf_counter()``)."""
         limit = default_iterations if self.iterations is None else self.iterations
         return (iteration >= limit or (self.time_s is not None and time.perf_counter() - started >= self.time_s)
-                or (self.cancel is not None and self.cancel.is_set()))
+                or self.cancelled)
 
     @property
     def cancelled(self) -> bool:
