@@ -42,7 +42,8 @@ from uavgso.geometry import World
 from uavgso.pipeline import problem_for, solve
 from uavgso.scenarios import generate
 from uavgso.shorten import polyline_length
-from uavgso.spec import MissionSpec, VehicleSpec, load_mission
+from uavgso.spec import MissionSpec, VehicleSpec
+from uavgso.mission_file import load_mission
 from uavgso.trajectory import Trajectory, plan_trajectory
 from uavgso.waypoints import extract_waypoints
 

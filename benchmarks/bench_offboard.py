@@ -28,7 +28,7 @@ from uavgso.offboard.mavsdk_backend import MavsdkBackend  # noqa: E402
 from uavgso.offboard.pymavlink_backend import PymavlinkBackend  # noqa: E402
 from uavgso.offboard.setpoints import rest_to_rest  # noqa: E402
 from uavgso.offboard.testing import distinct, sim_at_start  # noqa: E402
-from uavgso.spec import load_mission  # noqa: E402
+from uavgso.mission_file import load_mission  # noqa: E402
 
 MISSION = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "missions", "map1.yaml")
 

@@ -40,7 +40,8 @@ def run_case(name: str, step: float | None) -> dict:
     """Solve one case in this process; return its numbers."""
     from uavgso.planners.base import make_planner
     from uavgso.problem import build_problem
-    from uavgso.spec import GridSpec, load_mission
+    from uavgso.spec import GridSpec
+    from uavgso.mission_file import load_mission
 
     spec = load_mission(MISSIONS / f"{name}.yaml")
     if step is not None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from uavgso.pipeline import solve
 from uavgso.problem import build_problem
-from uavgso.spec import load_mission
+from uavgso.mission_file import load_mission
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

@@ -79,7 +79,7 @@ def mission_file(case: str) -> Path:
         return write_sample_site(OUT / "sample")
     from uavgso.scenarios import city
     from uavgso.sites.geojson import site_files
-    from uavgso.spec import parse_mission
+    from uavgso.mission_file import parse_mission
 
     path = OUT / f"{case}.yaml"
     if case in BOXES and not path.exists():
@@ -118,7 +118,8 @@ def run_plan(case: str) -> dict:
     from uavgso.pipeline import problem_for, solve
     from uavgso.shorten import polyline_length
     from uavgso.sites.planner import site_flight_path, trajectory_resolution
-    from uavgso.spec import PrismSpec, load_mission
+    from uavgso.spec import PrismSpec
+    from uavgso.mission_file import load_mission
     from uavgso.trajectory import plan_trajectory
 
     times = {}
@@ -160,7 +161,7 @@ def run_reference(case: str, kind: str, points: int, seconds: float) -> dict:
     from uavgso.pipeline import problem_for
     from uavgso.shorten import polyline_length, shorten
     from uavgso.sites.search import coarse_factor, coarse_grid, search_level
-    from uavgso.spec import load_mission
+    from uavgso.mission_file import load_mission
 
     spec = load_mission(mission_file(case))
     problem = problem_for(spec)

@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 from tests.sitl.conftest import HOME  # noqa: E402
 from tests.sitl.flights import (FLIGHT_MISSIONS, RTL_PARAMS, fly, planned_path, return_home, set_params,  # noqa: E402
                                 wait_until_armable, witness_check)
-from uavgso.spec import load_mission  # noqa: E402
+from uavgso.mission_file import load_mission  # noqa: E402
 
 LINKS = {"px4": ("udpin:127.0.0.1:14550", "udpin:127.0.0.1:14540", "udpin://127.0.0.1:14550"),
          "ardupilot": ("tcp:127.0.0.1:5760", "tcp:127.0.0.1:5762", "tcpout://127.0.0.1:5760")}

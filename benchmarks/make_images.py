@@ -32,7 +32,7 @@ def plan_image(name: str, out_dir: Path, fmt: str) -> Path:
     """The plan figure of one mission with its own planner settings."""
     from uavgso import plot
     from uavgso.pipeline import run_pipeline
-    from uavgso.spec import load_mission
+    from uavgso.mission_file import load_mission
 
     fig = plot.plan_figure(run_pipeline(load_mission(MISSIONS / f"{name}.yaml")))
     return plot.save_figure(fig, out_dir / f"{name}.{fmt}")
@@ -42,7 +42,7 @@ def history_image(name: str, out_dir: Path, fmt: str, seeds: int) -> Path:
     """The convergence chart of one map: mGSO variants over seeds, Dijkstra and the optimum as lines."""
     from uavgso import plot
     from uavgso.planners.base import PLANNERS
-    from uavgso.spec import load_mission
+    from uavgso.mission_file import load_mission
 
     spec = load_mission(MISSIONS / f"{name}.yaml")
     base = spec.planner.seed

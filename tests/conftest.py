@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from uavgso.problem import build_problem
-from uavgso.spec import load_mission, parse_mission
+from uavgso.mission_file import load_mission, parse_mission
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

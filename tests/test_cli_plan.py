@@ -11,7 +11,7 @@ import yaml
 from conftest import MISSIONS
 from uavgso.cli.main import main
 from uavgso.geometry import World
-from uavgso.spec import load_mission
+from uavgso.mission_file import load_mission
 
 FAST = ["--population", "10", "--iterations", "10"]
 

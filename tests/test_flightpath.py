@@ -15,7 +15,7 @@ from uavgso.geometry import World
 from uavgso.pipeline import problem_for, run_pipeline, solve
 from uavgso.problem import build_problem
 from uavgso.shorten import polyline_length
-from uavgso.spec import load_mission, parse_mission
+from uavgso.mission_file import load_mission, parse_mission
 from uavgso.waypoints import extract_waypoints
 
 

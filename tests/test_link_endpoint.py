@@ -22,13 +22,13 @@ import pytest  # noqa: E402
 from uavgso.cli.main import main  # noqa: E402
 from uavgso.errors import ConnectionTimeout, LinkError  # noqa: E402
 from uavgso.link.connection import Connection  # noqa: E402
-from uavgso.link.fake_autopilot import FakeAutopilot  # noqa: E402
-from uavgso.link.testing import sample_fence, sample_mission  # noqa: E402
+from uavgso.sim.fake_autopilot import FakeAutopilot  # noqa: E402
+from uavgso.sim.testing import sample_fence, sample_mission  # noqa: E402
 from uavgso.link.transfer import upload_plan  # noqa: E402
 from uavgso.link.verify import diff_items  # noqa: E402
 from uavgso.mission.items import MissionPlan, MissionType  # noqa: E402
 from uavgso.mission.planfile import read_plan  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
 from uavgso.mission.source import load_mission_plan  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

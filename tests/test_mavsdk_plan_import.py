@@ -38,8 +38,8 @@ from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from uavgso.mission.compiler import compile_plan  # noqa: E402
 from uavgso.mission.items import MavFrame, MissionItem, MissionPlan  # noqa: E402
 from uavgso.mission.planfile import write_plan  # noqa: E402
-from uavgso.mission.profiles import profile_for  # noqa: E402
-from uavgso.spec import parse_mission  # noqa: E402
+from uavgso.autopilot.profiles import profile_for  # noqa: E402
+from uavgso.mission_file import parse_mission  # noqa: E402
 
 SPEC: dict[str, Any] = {
     "name": "mavsdk-import-test",
@@ -169,7 +169,7 @@ def test_site_plan_with_its_fences_imports(generic_autopilot: MissionRaw, tmp_pa
     MAVSDK's importer gives exactly those fence items."""
     from uavgso.mission.items import MavCmd
     from uavgso.pipeline import run_pipeline
-    from uavgso.spec import load_mission
+    from uavgso.mission_file import load_mission
 
     spec = load_mission(Path(__file__).resolve().parents[1] / "missions" / "sites" / "fenced" / "site.yaml")
     plan = compile_plan(run_pipeline(spec).waypoints, spec, autopilot=autopilot)

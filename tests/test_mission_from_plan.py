@@ -10,7 +10,7 @@ from uavgso.geo import geodetic_to_enu
 from uavgso.mission.compiler import compile_plan
 from uavgso.mission.items import MavCmd
 from uavgso.pipeline import run_pipeline
-from uavgso.spec import load_mission
+from uavgso.mission_file import load_mission
 
 
 @pytest.mark.parametrize("name", ["map1", "map3", "map2-fig7"])

@@ -23,7 +23,8 @@ from uavgso.mission.items import MavCmd, MavFrame, MissionItem, MissionPlan, Mis
 from uavgso.mission.planfile import plan_from_json, plan_to_json, read_plan, write_plan
 from uavgso.mission.source import load_mission_plan
 from uavgso.mission.wpl import plan_to_wpl, read_wpl, write_wpl
-from uavgso.spec import MissionSpec, parse_mission
+from uavgso.spec import MissionSpec
+from uavgso.mission_file import parse_mission
 
 SPEC: dict[str, Any] = {
     "name": "planfile-test",

@@ -10,7 +10,8 @@ from uavgso.errors import UsageError
 from uavgso.pipeline import solve
 from uavgso.problem import build_problem
 from uavgso.scenarios import SCENARIOS, generate
-from uavgso.spec import dump_mission, load_mission
+from uavgso.spec import dump_mission
+from uavgso.mission_file import load_mission
 
 SMALL = ("forest", "urban", "narrow", "bugtrap")
 

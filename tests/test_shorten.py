@@ -15,7 +15,7 @@ from uavgso.geometry import World
 from uavgso.problem import build_problem
 from uavgso.scenarios import generate
 from uavgso.shorten import polyline_length, shorten
-from uavgso.spec import load_mission
+from uavgso.mission_file import load_mission
 from uavgso.waypoints import extract_waypoints
 
 # A full-height wall x 4..6, y 0..7 between start and goal: the shortest way round is over its two corner

@@ -19,7 +19,8 @@ from uavgso.sites.geojson import site_files
 from uavgso.sites.prisms import Prism
 from uavgso.sites.resolve import AUTO_PADDING_M
 from uavgso.sites.testing import CEILING_M, GOAL_ENU, HOME, START_ENU, buildings_doc, mission_doc, write_sample_site
-from uavgso.spec import Bounds, NoFlySpec, PrismSpec, load_mission, parse_mission
+from uavgso.spec import Bounds, NoFlySpec, PrismSpec
+from uavgso.mission_file import load_mission, parse_mission
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 
@@ -265,9 +266,10 @@ def test_plot_draws_a_site_top_view_with_lon_lat_axes(site, tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from uavgso.plot import plan_figure, save_figure
+    from uavgso.plot import save_figure
+    from uavgso.sites.plot import site_figure
 
-    fig = plan_figure(run_pipeline(site))
+    fig = site_figure(run_pipeline(site))
     axes = fig.axes + [child for ax in fig.axes for child in ax.child_axes]  # the secondary axes are children
     labels = {ax.get_xlabel() for ax in axes} | {ax.get_ylabel() for ax in axes}
     assert {"x east [m]", "longitude [deg] (along y = 0)", "latitude [deg] (along x = 0)"} <= labels

@@ -17,7 +17,8 @@ from test_waypoints import small_world
 from uavgso.errors import PlanningError
 from uavgso.flightpath import flight_path
 from uavgso.pipeline import problem_for, solve
-from uavgso.spec import VehicleSpec, load_mission
+from uavgso.spec import VehicleSpec
+from uavgso.mission_file import load_mission
 from uavgso.timelaw import Tables, plan_motion
 from uavgso.trajectory import plan_trajectory
 

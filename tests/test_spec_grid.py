@@ -10,7 +10,8 @@ from uavgso.errors import MissionFileError, PlanningError
 from uavgso.geometry import World
 from uavgso.grid import build_grid
 from uavgso.problem import build_problem
-from uavgso.spec import dump_mission, load_mission, parse_mission
+from uavgso.spec import dump_mission
+from uavgso.mission_file import load_mission, parse_mission
 
 
 @pytest.mark.parametrize("path", sorted(MISSIONS.glob("*.yaml")), ids=lambda p: p.stem)

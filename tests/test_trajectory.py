@@ -16,7 +16,8 @@ from test_waypoints import small_world, staircase_path
 from uavgso.errors import PlanningError
 from uavgso.geometry import World
 from uavgso.problem import build_problem
-from uavgso.spec import VehicleSpec, load_mission
+from uavgso.spec import VehicleSpec
+from uavgso.mission_file import load_mission
 from uavgso.trajectory import (REST_PEAK_ACCEL, REST_PEAK_SPEED, Trajectory, plan_trajectory,
                                sample_times)
 from uavgso.waypoints import extract_waypoints

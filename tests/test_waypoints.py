@@ -12,7 +12,7 @@ from scipy.sparse.csgraph import shortest_path
 from uavgso.errors import PlanningError
 from uavgso.geometry import World
 from uavgso.problem import PlanningProblem, build_problem
-from uavgso.spec import load_mission, parse_mission
+from uavgso.mission_file import load_mission, parse_mission
 from uavgso.waypoints import extract_waypoints, prune_line_of_sight, turn_points
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -159,7 +159,7 @@ def test_pruning_does_not_shortcut_through_soft_threats():
 
     from uavgso.pipeline import solve
     from uavgso.problem import build_problem
-    from uavgso.spec import load_mission
+    from uavgso.mission_file import load_mission
 
     spec = load_mission(Path(__file__).resolve().parent.parent / "missions" / "threats2d.yaml")
     problem = build_problem(spec)

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from .ends import with_true_ends
 from .errors import MissionFileError, PlanningError, UsageError
 from .flightpath import FlightPath, flight_path
-from .planners.base import PlanResult, Planner, make_planner, planner_class
+from .planners.base import PlanResult, Planner, Termination, make_planner, planner_specs
 from .grid import BASE_BYTES_PER_POINT, estimate_bytes
 from .problem import PlanningProblem, build_problem
 from .spec import MissionSpec
@@ -37,8 +37,7 @@ def planner_for(spec: MissionSpec, name: str | None = None, **overrides: Any):
     """The planner named (default: the mission's). It gets the mission's parameters when it is the mission's
     algorithm, and the budget and CLI overrides (population, iterations, variant) wherever it takes them."""
     name = name or spec.planner.algorithm
-    params_cls = getattr(planner_class(name), "Params", None)
-    takes = {f.name for f in dataclasses.fields(params_cls)} if params_cls else set()
+    takes = planner_specs(name).param_names
     params: dict[str, Any] = dict(spec.planner.params) if name == spec.planner.algorithm else {}
     for key in ("population", "iterations"):
         if key in takes:
@@ -55,7 +54,7 @@ def problem_for(spec: MissionSpec, planner: str | None = None) -> "PlanningProbl
     (no voxel grid) for ``anyangle``, the dense voxel grid for the paper's planners, which cannot run on a
     site (their grid holds boxes and cylinders only)."""
     name = planner or spec.planner.algorithm
-    cls = planner_class(name)
+    specs = planner_specs(name)
     if name == SITE_PLANNER:
         from .sites.problem import build_site_problem
 
@@ -65,18 +64,17 @@ def problem_for(spec: MissionSpec, planner: str | None = None) -> "PlanningProbl
         raise UsageError(f"planner {name} cannot run on a site mission ({n} building or no-fly obstacles): the "
                          f"paper's planners search a voxel grid of boxes and cylinders; use planner "
                          f"{SITE_PLANNER} (planner.algorithm: {SITE_PLANNER}, or --planner {SITE_PLANNER})")
-    return build_problem(spec, bytes_per_point=BASE_BYTES_PER_POINT + getattr(cls, "bytes_per_point", 0.0))
+    return build_problem(spec, bytes_per_point=BASE_BYTES_PER_POINT + specs.bytes_per_point)
 
 
 def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) -> None:
     """The memory guard for the planner's working set: the grid plus what the planner holds (a swarm's paths,
     pairwise distances and history grow with population and iterations) must fit ``grid.max_memory_mb``,
     else MissionFileError (exit 2) before the planner allocates anything."""
-    working_set = getattr(planner, "working_set_bytes", None)
-    if working_set is None:  # the exact searches and sites: their working set is in the problem's estimate
+    need_mb = planner.working_set_bytes(problem) / 2**20
+    if need_mb <= 0:  # the exact searches and sites: their working set is in the problem's estimate
         return
-    grid_mb = estimate_bytes(spec, BASE_BYTES_PER_POINT + getattr(planner, "bytes_per_point", 0.0)) / 2**20
-    need_mb = working_set(problem) / 2**20
+    grid_mb = estimate_bytes(spec, BASE_BYTES_PER_POINT + planner.specs.bytes_per_point) / 2**20
     if grid_mb + need_mb > spec.grid.max_memory_mb:
         p = planner.params  # type: ignore[attr-defined]
         raise MissionFileError(
@@ -86,14 +84,16 @@ def check_memory(spec: MissionSpec, problem: PlanningProblem, planner: Planner) 
 
 
 def solve(spec: MissionSpec, planner: str | None = None, seed: int | None = None,
-          problem: "PlanningProblem | SiteProblem | None" = None, **overrides: Any) -> PlanResult:
-    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first. A grid
-    path is framed by the mission's own start and goal where they lie off the grid (``uavgso.ends``)."""
+          problem: "PlanningProblem | SiteProblem | None" = None, until: Termination | None = None,
+          **overrides: Any) -> PlanResult:
+    """Plan the grid path only (what the benchmark measures); the planner's memory is checked first. ``until``
+    stops an iterative planner early (a time budget or a cancel; default: its iterations). A grid path is
+    framed by the mission's own start and goal where they lie off the grid (``uavgso.ends``)."""
     seed = spec.planner.seed if seed is None else seed
     problem = problem or problem_for(spec, planner)
     algorithm = planner_for(spec, planner, **overrides)
     check_memory(spec, problem, algorithm)
-    result = algorithm.solve(problem, np.random.default_rng(seed))
+    result = algorithm.solve(problem, np.random.default_rng(seed), until)
     if isinstance(problem, PlanningProblem):  # the paths of the grid planners: from the start to the goal themselves
         result = with_true_ends(problem, result)
     return dataclasses.replace(result, seed=seed)

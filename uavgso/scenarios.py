@@ -26,7 +26,8 @@ import numpy as np
 
 from .errors import MissionFileError, PlanningError, UsageError
 from .problem import build_problem
-from .spec import MissionSpec, parse_mission
+from .spec import MissionSpec
+from .mission_file import parse_mission
 
 HOME = {"lat_deg": 47.397742, "lon_deg": 8.545594, "alt_amsl_m": 488.0}
 MAX_DRAWS = 50

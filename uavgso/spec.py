@@ -14,7 +14,6 @@ every other stage sees only ENU obstacles, points and bounds.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
@@ -22,7 +21,6 @@ from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, Validati
                       model_validator)
 
 from .errors import MissionFileError
-from .files import read_text_file
 
 #: No multicopter accelerates harder (100 g); the trajectory's timing overflows far beyond it (1e30).
 MAX_ACCEL_M_S2 = 1000.0
@@ -379,32 +377,6 @@ def validate_mission(data: Any, source: str = "<mission>") -> MissionSpec:
         return MissionSpec.model_validate(data)
     except ValidationError as exc:
         raise MissionFileError(f"{source}: {_format_error(exc)}") from None
-
-
-def parse_mission(data: Any, source: str = "<mission>", base_dir: str | Path | None = None) -> MissionSpec:
-    """Validate a decoded mission mapping and resolve its site inputs (files named relative to ``base_dir``,
-    default the working directory); raise MissionFileError naming the bad key, file or feature."""
-    spec = validate_mission(data, source)
-    if not (spec.has_site_inputs or spec.is_site):
-        return spec
-    from .sites.resolve import resolve_site  # lazy: site files pull in shapely
-
-    return resolve_site(spec, Path(base_dir) if base_dir is not None else Path.cwd(), source)
-
-
-def load_mission(path: str | Path) -> MissionSpec:
-    """Read and validate a mission YAML file."""
-    path = Path(path)
-    text = read_text_file(path, "mission file")
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise MissionFileError(f"{path}: not valid YAML{where}") from None
-    except RecursionError:
-        raise MissionFileError(f"{path}: not a mission file (YAML nested too deeply to read)") from None
-    return parse_mission(data, str(path), path.parent)
 
 
 def dump_mission(spec: MissionSpec) -> str:

@@ -15,7 +15,7 @@ import numpy as np
 
 from uavgso.geometry import World
 from uavgso.offboard.corridor import polyline_distance
-from uavgso.spec import load_mission
+from uavgso.mission_file import load_mission
 
 from .flights import FLIGHT_MISSIONS, Flight, assert_held_on_leaving_the_corridor, assert_truth_clear, fly, return_home
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import signal
 
 import pytest
-from uavgso.spec import load_mission
+from uavgso.mission_file import load_mission
 
 from .conftest import skip_module_without_autopilots
 from .flights import (FLIGHT_MISSIONS, assert_completed_in_corridor, assert_held_on_leaving_the_corridor,

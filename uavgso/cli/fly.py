@@ -146,7 +146,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_flight_plan(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     """(spec, world, trajectory) from the mission file and, with --plan-json, its saved waypoints."""
-    from ..spec import load_mission
+    from ..mission_file import load_mission
 
     spec = load_mission(args.mission)
     if args.plan_json is None:
@@ -324,7 +324,7 @@ def run_fly_auto(args: argparse.Namespace) -> int:
             yaw = float(args.yaw)
         except ValueError:
             raise UsageError(f"--yaw must be 'path' or a number of degrees, got {args.yaw!r}") from None
-    from ..spec import load_mission
+    from ..mission_file import load_mission
 
     address = parse_address(args.connection, baud=args.baud)
     corridor = corridor_bound(args, load_mission(args.mission))  # before planning: a usage error is quick

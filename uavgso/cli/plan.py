@@ -9,7 +9,7 @@ from typing import Any
 
 from ..pipeline import PipelineResult, problem_for, smooth, solve
 from ..planners.base import PLANNERS, PlanResult
-from ..spec import load_mission
+from ..mission_file import load_mission
 from . import argtypes
 
 

@@ -73,8 +73,9 @@ def run(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")  # this process only draws to files
+    from ..mission_file import load_mission
     from ..pipeline import run_pipeline
-    from ..spec import load_mission
+    from ..problem import PlanningProblem
 
     spec = load_mission(args.mission)
     if args.history:
@@ -84,7 +85,13 @@ def run(args: argparse.Namespace) -> int:
                                       **planner_overrides(args))
         fig = plot.history_figure(spec, runs)
     else:
-        fig = plot.plan_figure(run_pipeline(spec, args.planner, args.seed, **planner_overrides(args)))
+        out = run_pipeline(spec, args.planner, args.seed, **planner_overrides(args))
+        if isinstance(out.problem, PlanningProblem):
+            fig = plot.plan_figure(out)
+        else:  # a site: its top view with longitude and latitude
+            from ..sites.plot import site_figure
+
+            fig = site_figure(out)
     plot.save_figure(fig, output)
     print(f"uavgso: wrote {output}", file=sys.stderr)
     return 0

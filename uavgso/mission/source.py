@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import UsageError
 from ..files import read_text_file
-from ..spec import load_mission
+from ..mission_file import load_mission
 from .compiler import compile_plan
 from .items import MissionPlan
 from .planfile import plan_from_json

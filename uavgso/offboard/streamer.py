@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..autopilot import modes
 from ..errors import FlightError, UsageError
-from . import modes
 from .backend import OffboardBackend, PendingCommand, PositionSample
 from .correction import CorrectionOptions, TrackingCorrection
 from .scheduler import RateScheduler, TickStats

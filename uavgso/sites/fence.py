@@ -18,7 +18,7 @@ from shapely.geometry import Polygon, box
 
 from ..geo import enu_to_geodetic
 from ..mission.items import MavCmd, MavFrame, MissionItem, MissionType
-from ..mission.profiles import AutopilotProfile
+from ..autopilot.profiles import AutopilotProfile
 from ..spec import MissionSpec, NoFlySpec
 from .prisms import footprint
 

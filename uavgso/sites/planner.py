@@ -24,7 +24,7 @@ import numpy as np
 from ..cost import CostBreakdown
 from ..errors import PlanningError, UsageError
 from ..flightpath import FlightPath
-from ..planners.base import PlanResult, PlanStatus
+from ..planners.base import PlannerSpecs, PlanResult, PlanStatus, Termination
 from ..shorten import polyline_length, shorten
 from .problem import SiteProblem
 from .search import site_route
@@ -35,8 +35,15 @@ class AnyAnglePlanner:
 
     name = "anyangle"
     variant = "default"
+    specs = PlannerSpecs(stochastic=False, iterative=False)
 
-    def solve(self, problem: SiteProblem, rng: np.random.Generator | None = None) -> PlanResult:
+    def working_set_bytes(self, problem: SiteProblem) -> float:
+        return 0.0  # all of it is in the site problem's estimate
+
+    def solve(self, problem: SiteProblem, rng: np.random.Generator | None = None,
+              until: Termination | None = None) -> PlanResult:
+        if until is not None and until.cancelled:
+            raise PlanningError("planner anyangle: cancelled before it started")
         if not isinstance(problem, SiteProblem):
             raise UsageError("planner anyangle plans on a site problem (uavgso.sites.problem.build_site_problem)")
         started = time.perf_counter()
