@@ -22,7 +22,7 @@ KNOWN_CYCLES = {frozenset({"uavgso.trajectory", "uavgso.smooth"}), frozenset({"u
 
 #: The modules that may do I/O (docs/architecture.md, "Where I/O happens"), as path prefixes under uavgso/.
 IO_MODULES = ("files.py", "bench.py", "bench_plots.py", "plot.py", "link/", "sim/", "offboard/mavsdk_backend.py",
-              "cli/")
+              "cli/", "sites/plot.py", "sites/testing.py")
 _IO_CALLS = {"open", "print", "input"}
 _IO_METHODS = {"read_text", "write_text", "read_bytes", "write_bytes", "savefig", "mavlink_connection", "sendto",
                "recvfrom", "mkdir", "unlink"}

@@ -27,6 +27,7 @@ from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
 from uavgso.autopilot.profiles import ARDUPILOT  # noqa: E402
 
 from .conftest import HOME, skip_module_without_autopilots  # noqa: E402
+from .sites import upload_the_fenced_site  # noqa: E402
 
 pytestmark = pytest.mark.sitl
 skip_module_without_autopilots()
@@ -189,3 +190,8 @@ def test_seq0_reads_back_as_the_actual_home_once_there_is_one(ardupilot_sitl):
     assert (home.frame, home.command) == (0, 16) and abs(home.x - LAT) <= 1 and abs(home.y - LON) <= 1, home
     assert abs(home.z - 488.0) < 1.0
     assert position is not None and abs(round(position.lat_deg * 1e7) - home.x) <= 1 and abs(position.alt_m - home.z) < 0.01
+
+
+def test_a_site_with_a_plan_fence_and_a_geojson_no_fly_zone_uploads_with_its_fences(ardupilot_sitl, tmp_path,
+                                                                                     uavgso_cli):
+    upload_the_fenced_site(ardupilot_sitl.second, "ardupilot", tmp_path, uavgso_cli)

@@ -25,6 +25,7 @@ from uavgso.mission.planfile import read_plan, write_plan  # noqa: E402
 from uavgso.autopilot.profiles import PX4  # noqa: E402
 
 from .conftest import skip_module_without_autopilots  # noqa: E402
+from .sites import upload_the_fenced_site  # noqa: E402
 
 pytestmark = pytest.mark.sitl
 skip_module_without_autopilots()
@@ -164,3 +165,8 @@ def test_cli_upload_download_clear_and_a_refusal(px4_sitl, first_requests, map1_
     assert cleared.returncode == 0 and cleared.stdout.startswith("cleared mission, fence, rally on px4 system 1")
     with Connection(px4_sitl.connection, heartbeat_timeout_s=20) as conn:
         assert [len(download(conn, kind)) for kind in (0, 1, 2)] == [0, 0, 0]
+
+
+def test_a_site_with_a_plan_fence_and_a_geojson_no_fly_zone_uploads_with_its_fences(px4_sitl, first_requests,
+                                                                                     tmp_path, uavgso_cli):
+    upload_the_fenced_site(px4_sitl.connection, "px4", tmp_path, uavgso_cli)

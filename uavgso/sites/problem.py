@@ -12,10 +12,10 @@ once known, would not fit.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
+import psutil
 from numpy.typing import NDArray
 
 from ..cost import CostWeights
@@ -67,12 +67,8 @@ class SiteProblem:
 
 
 def resident_mb() -> float:
-    """The process's resident memory now (Linux /proc; 0 where it cannot be read)."""
-    try:
-        with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / MB
-    except (OSError, ValueError, IndexError):
-        return 0.0
+    """The process's resident memory now (psutil)."""
+    return psutil.Process().memory_info().rss / MB
 
 
 def search_points(lo: FloatArray, hi: FloatArray, step: FloatArray, distance_m: float) -> tuple[int, int]:
