@@ -18,6 +18,7 @@ from uavgso.problem import build_problem
 
 SWARMS = ("mgso", "pso", "iba", "bbo")
 EXACT = ("dijkstra", "optimal")
+SITE = ("anyangle",)  # deterministic, one search; its memory is in the site problem's estimate
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +28,7 @@ def walled():
 
 
 def test_every_planner_declares_its_specs():
-    assert set(PLANNERS) == set(SWARMS + EXACT)
+    assert set(PLANNERS) == set(SWARMS + EXACT + SITE)
     for name in PLANNERS:
         specs = planner_class(name).specs
         assert isinstance(specs, PlannerSpecs)

@@ -295,3 +295,20 @@ def test_a_passage_narrower_than_the_coarse_step_is_found_at_half_the_step():
     assert steps == [2.0, 1.0]  # the coarse search failed at 2 m and found the corridor at 1 m
     assert out.problem.world.path_free(out.waypoints)
     assert np.allclose(out.waypoints[[0, -1]], [spec.start, spec.goal])
+
+
+def test_the_site_planner_takes_a_termination_like_every_planner(site):
+    """One deterministic search: it runs to the end whatever the time budget, and not at all once cancelled."""
+    import threading
+
+    from uavgso.errors import PlanningError
+    from uavgso.pipeline import solve
+    from uavgso.planners.base import Termination
+
+    problem = problem_for(site)
+    done = solve(site, "anyangle", problem=problem, until=Termination(time_s=0.0))
+    assert done.reached and done.history == (done.cost.total,)
+    cancel = threading.Event()
+    cancel.set()
+    with pytest.raises(PlanningError, match="cancelled"):
+        solve(site, "anyangle", problem=problem, until=Termination(cancel=cancel))
