@@ -3,7 +3,8 @@ feature (or the key), without a traceback or a hang.
 
 Each case is one mutation of the sample site (``uavgso.sites.testing``: buildings and a no-fly zone as
 GeoJSON, a ``.plan`` geofence, the mission flying across them), made here; the base itself plans (exit 0).
-The command runs in-process on a worker thread with a deadline, so a hang fails the test.
+The command runs in-process on a worker thread with a deadline (the harness of test_malformed_missions.py),
+so a hang fails the test.
 """
 
 from __future__ import annotations
@@ -11,20 +12,16 @@ from __future__ import annotations
 import copy
 import json
 import os
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
+from test_malformed_missions import one_error_line, run_bounded  # the same harness: one line, a deadline
 
-from uavgso.cli.main import main
 from uavgso.mission.planfile import plan_to_json
 from uavgso.sites.testing import buildings_doc, fence_plan, latlon, mission_doc, write_sample_site
-
-DEADLINE_S = 120.0
-
 
 @dataclass(frozen=True)
 class Case:
@@ -207,24 +204,6 @@ CASES = [
 ]
 
 
-def run_bounded(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int | None, str, str]:
-    box: list[int] = []
-    worker = threading.Thread(target=lambda: box.append(main(list(argv))), daemon=True)
-    worker.start()
-    worker.join(DEADLINE_S)
-    out, err = capsys.readouterr()
-    assert not worker.is_alive(), f"uavgso {' '.join(argv)} still running after {DEADLINE_S} s: {err[-300:]}"
-    return (box[0] if box else None), out, err
-
-
-def one_error_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("uavgso: error: "), lines[0]
-    return lines[0]
-
-
 def materialise(case: Case, directory: Path) -> Path:
     files = case.files()
     if files.get("buildings") == "\udcff":  # not UTF-8: written as raw bytes below
@@ -247,18 +226,18 @@ def test_there_are_at_least_30_cases_with_unique_ids():
 
 
 def test_the_base_site_plans(tmp_path, capsys):
-    code, out, err = run_bounded(capsys, "plan", str(write_sample_site(tmp_path)))
-    assert code == 0, err
-    assert "anyangle" in out
+    done = run_bounded(capsys, "plan", str(write_sample_site(tmp_path)))
+    assert done.code == 0, done.err
+    assert "anyangle" in done.out
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda case: case.id)
 def test_plan_refuses_with_one_line_naming_the_file_and_feature(case, tmp_path, capsys):
     path = materialise(case, tmp_path)
     capsys.readouterr()
-    code, out, err = run_bounded(capsys, "plan", str(path), *case.args)
-    assert code == 2, err
-    line = one_error_line(err)
+    done = run_bounded(capsys, "plan", str(path), *case.args)
+    assert done.code == 2, done.err
+    line = one_error_line(done.err)
     for part in case.expect:
         assert part in line, line
-    assert out == ""
+    assert done.out == ""
