@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from .collide import Obstacles, segment_free
 from .errors import PlanningError
-from .planners._heap import CLOSED, heap_pop, heap_set
+from .planners._heap import CLOSED, heap_pop, heap_set, pred_path
 from .geometry import World
 from .problem import PlanningProblem
 
@@ -139,17 +139,7 @@ def lazy_theta(blocked, shape, origin, step, start, goal, geo, axis_free):
                         size = heap_set(kp, ks, item, pos, size, m, val + h, -val)
     if not reached:
         return np.empty(0, np.int64), expanded
-    count = 1
-    c = goal
-    while c != start:
-        c = parent[c]
-        count += 1
-    path = np.empty(count, np.int64)
-    c = goal
-    for k in range(count - 1, -1, -1):
-        path[k] = c
-        c = parent[c]
-    return path, expanded
+    return pred_path(parent, start, goal), expanded
 
 
 def _end_cell(blocked: NDArray[np.bool_], origin: FloatArray, step: FloatArray, p: FloatArray,

@@ -1,4 +1,5 @@
-"""An indexed binary min-heap for the compiled graph searches, ordered by a lexicographic key pair.
+"""An indexed binary min-heap for the compiled graph searches, ordered by a lexicographic key pair (and
+the walk back along their predecessor arrays, ``pred_path``).
 
 The heap lives in arrays the calling kernel allocates, so it needs no objects: ``kp``/``ks`` hold the
 primary/secondary key of each heap slot, ``item`` the item (a state index) in that slot, and ``pos[item]``
@@ -10,6 +11,7 @@ so the heap never holds an item twice and its capacity is the number of items. S
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 CLOSED = -2
@@ -83,3 +85,20 @@ def heap_pop(kp, ks, item, pos, size):
         _sift_down(kp, ks, item, pos, 0, size)
     pos[x] = CLOSED
     return x, size
+
+
+@njit(cache=True)
+def pred_path(pred, start, goal):
+    """The path start -> goal following ``pred`` back from the goal."""
+    n = 1
+    c = goal
+    while c != start:
+        c = pred[c]
+        n += 1
+    path = np.empty(n, np.int64)
+    c = goal
+    for k in range(n - 1, -1, -1):
+        path[k] = c
+        if k > 0:
+            c = pred[c]
+    return path

@@ -41,7 +41,7 @@ from numba import njit
 
 from ..errors import PlanningError, UsageError
 from ..problem import PlanningProblem
-from ._heap import CLOSED, heap_pop, heap_set
+from ._heap import CLOSED, heap_pop, heap_set, pred_path
 from .base import PlannerSpecs, PlanResult, Termination, make_result, refuse_if_cancelled
 from .optimal import BYTES_PER_POINT, edge_costs, turn_search
 
@@ -92,23 +92,6 @@ def cell_search(blocked, shape, fuel, threat_end, threat, start, goal):
                 seq += 1
                 size = heap_set(kp, ks, item, pos, size, nb, d, seq)
     return dist, pred, pos, settled
-
-
-@njit(cache=True)
-def pred_path(pred, start, goal):
-    """The path start -> goal following ``pred`` back from the goal."""
-    n = 1
-    c = goal
-    while c != start:
-        c = pred[c]
-        n += 1
-    path = np.empty(n, np.int64)
-    c = goal
-    for k in range(n - 1, -1, -1):
-        path[k] = c
-        if k > 0:
-            c = pred[c]
-    return path
 
 
 @njit(cache=True)

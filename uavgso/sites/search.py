@@ -33,7 +33,7 @@ from ..collide import BOX, CYLINDER, PAD_M, Obstacles, footprint_distance, in_bo
 from ..geometry import EPS
 from ..errors import MissionFileError, PlanningError
 from ..grid import axis_counts
-from ..planners._heap import CLOSED, heap_pop, heap_set
+from ..planners._heap import CLOSED, heap_pop, heap_set, pred_path
 from ..shorten import shorten
 
 FloatArray = NDArray[np.float64]
@@ -256,17 +256,7 @@ def lazy_theta(blocked, slots, dims, table, tshape, origin, step, start, goal, g
                         size = heap_set(kp, ks, item, pos, size, m, val + weight * h, -val)
     if not reached:
         return np.empty(0, np.int64), expanded
-    count = 1
-    c = goal
-    while c != start:
-        c = parent[c]
-        count += 1
-    path = np.empty(count, np.int64)
-    c = goal
-    for k in range(count - 1, -1, -1):
-        path[k] = c
-        c = parent[c]
-    return path, expanded
+    return pred_path(parent, start, goal), expanded
 
 
 def _end_address(grid: BlockGrid, blocked: NDArray[np.bool_], p: FloatArray, obs: Obstacles) -> int:
